@@ -1,0 +1,1 @@
+"""The browser supervisor (issue 4)."""

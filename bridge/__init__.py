@@ -1,0 +1,1 @@
+"""The Valkyrie bridge (issue 3)."""

@@ -1,0 +1,1 @@
+"""The glovebox supervisor's command line."""

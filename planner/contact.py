@@ -1,0 +1,87 @@
+"""Candidate support contacts between an arm link and a port edge (Eqs. 5 and 8).
+
+A link is a capsule: its axis segment [a, b] (from its joint to its child joint, as
+in the URDF) swollen by its collision radius ρ. A port edge is a point e of the
+arm plane. With u the unit axis and n = ω × u the in-plane normal (ω the joint
+axis), the signed distance of Eq. 5 is
+    φ = σ n·(e − a) − ρ,
+where σ = ±1 is the side of the link the edge is on in the initial configuration.
+Keeping φ ≥ 0 with a fixed σ forbids the link from passing through the edge, which
+an unsigned distance would allow. It is the distance to the segment while the foot
+of the perpendicular lies on it: t = u·(e − a)/ℓ ∈ [0, 1].
+
+Force model (Eq. 8), used by the NLP, the ZMP and the torques alike: frictionless,
+normal to the link, of magnitude γ, pushing the link away from the edge,
+    f_S = −σ γ n.
+The paper's ½ in Eq. 8 is left out: γ here is the force itself, in newtons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.statics import as_casadi
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One (link, port edge) pair that may carry a support force."""
+
+    name: str
+    arm: str
+    link: str
+    joint: int
+    env_point: np.ndarray
+    side: float
+    radius: float
+    segment_local: tuple[np.ndarray, np.ndarray]
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.segment_local[1] - self.segment_local[0]))
+
+
+@dataclass(frozen=True)
+class ContactGeometry:
+    """Where a candidate stands at one configuration."""
+
+    phi: ca.SX
+    t: ca.SX
+    axis_point: ca.SX
+    normal: ca.SX
+    segment: tuple[ca.SX, ca.SX]
+
+    def surface_point(self, side: float, radius: float) -> ca.SX:
+        """The point of the capsule surface nearest the edge; it is the edge when φ = 0."""
+        return self.axis_point + side * radius * self.normal
+
+    def force(self, side: float, gamma) -> ca.SX:
+        """Eq. 8 (without the ½): the force on the robot, f_S = −σ γ n."""
+        return -side * gamma * self.normal
+
+
+def geometry(candidate: Candidate, R, p, axis) -> ContactGeometry:
+    """Eq. 5's φ for a link whose joint frame is (R, p) and whose joint axis is `axis`."""
+    R, p, axis = as_casadi(R), as_casadi(p), as_casadi(axis)
+    a_local, b_local = candidate.segment_local
+    a = p + R @ ca.DM(a_local)
+    b = p + R @ ca.DM(b_local)
+    u = (b - a) / candidate.length
+    n = ca.cross(axis, u)
+    e = ca.DM(candidate.env_point)
+    along = ca.dot(u, e - a)
+    phi = candidate.side * ca.dot(n, e - a) - candidate.radius
+    return ContactGeometry(phi=phi, t=along / candidate.length, axis_point=a + along * u, normal=n, segment=(a, b))
+
+
+def side_of(R, p, axis, candidate_env_point: np.ndarray, segment_local) -> float:
+    """σ: the side (+1 along n, −1 against) of the link axis the edge lies on."""
+    a = np.asarray(p) + np.asarray(R) @ segment_local[0]
+    b = np.asarray(p) + np.asarray(R) @ segment_local[1]
+    u = (b - a) / np.linalg.norm(b - a)
+    n = np.cross(np.asarray(axis), u)
+    d = float(n @ (candidate_env_point - a))
+    return 1.0 if d >= 0 else -1.0

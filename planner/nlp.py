@@ -1,0 +1,334 @@
+"""The contact-implicit NLP of one waypoint (Eqs. 5-6), in casadi.
+
+Variables x = [δθ, γ̃, s̃], scaled so each is O(1): γ = F γ̃ with F = m_o g, and
+s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
+
+    minimise  w1‖p_o^d − p_o‖² + w2‖δθ‖² + w3 s            (Eq. 6, the paper's)
+              + w_f ‖γ/F‖²                                  (ours: least force)
+              + w_b (Σγ_left − Σγ_right)²/F²                (ours: --balance uniform)
+    subject to
+        g(q) = 0                     the hands keep their grasp on the bar
+        φ(q) ≥ 0, 0 ≤ t(q) ≤ 1       non-penetration, contact on the link (Eq. 5)
+        γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
+        r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle
+        r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
+        θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
+        wall: elbows behind it, wrists and hands in front of it
+        |τ_S| + ‖τ_h‖ ≤ τ_max        (ours) torque limits, Eqs. 7-11
+
+with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
+does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from planner import contact, statics
+from planner.errors import ModelError
+from planner.kinematics import Kinematics
+from planner.model import Robot
+from planner.scene import Scene
+
+SLACK_SCALE = 1e-3
+CONVEXIFY = "eigen-clip"
+#: largest joint change in one waypoint (rad): a trust region that keeps every
+#: linearisation near its point, and a physical bound between 5 cm waypoints
+STEP_LIMIT = 0.4
+SOLVERS = ("sqp", "ipopt")
+BALANCES = ("none", "uniform")
+
+
+@dataclass(frozen=True)
+class Options:
+    """How a waypoint is solved."""
+
+    solver: str = "sqp"
+    balance: str = "none"
+    torque_limits: bool = True
+    max_iter: int = 60
+
+    def __post_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.balance not in BALANCES:
+            raise ValueError(f"balance must be one of {BALANCES}, got {self.balance!r}")
+
+
+@dataclass(frozen=True)
+class ArmChain:
+    name: str
+    palm: int
+    palm_joint: int
+    q_index: np.ndarray
+    candidates: tuple[int, ...]
+
+
+def arm_height(robot: Robot) -> float:
+    """The arm plane's height: every arm joint's origin at q = 0 (checked to be planar)."""
+    q = np.zeros(robot.nq)
+    kin = Kinematics(robot, ca.DM(q))
+    heights = [float(kin.joints[j].p[2]) for j in range(1, robot.model.njoints)]
+    axes = [statics.to_numpy(kin.joint_axis_world(j)) for j in range(1, robot.model.njoints)]
+    if max(heights) - min(heights) > 1e-9 or any(abs(a[2] - 1.0) > 1e-9 for a in axes):
+        raise ModelError(f"{robot.urdf.name}: every arm joint must turn about +z in one horizontal plane")
+    return heights[0]
+
+
+def candidates_for(robot: Robot, scene: Scene, q0: np.ndarray) -> list[contact.Candidate]:
+    """Every (support link, port edge) pair, with the side each edge is on at q0."""
+    z = arm_height(robot)
+    kin = Kinematics(robot, ca.DM(q0))
+    out = []
+    for arm in scene.arms:
+        joint = robot.link_joint(arm.support_link)
+        segment = robot.link_segment_local(arm.support_link)
+        R = np.asarray(kin.joints[joint].R.full())
+        p = statics.to_numpy(kin.joints[joint].p)
+        axis = statics.to_numpy(kin.joint_axis_world(joint))
+        for edge, x in scene.ports[arm.port].edges().items():
+            e = np.array([x, scene.wall_y, z])
+            out.append(
+                contact.Candidate(
+                    name=f"{arm.name}_arm/{arm.port}_port.{edge}",
+                    arm=arm.name,
+                    link=arm.support_link,
+                    joint=joint,
+                    env_point=e,
+                    side=contact.side_of(R, p, axis, e, segment),
+                    radius=robot.radius(arm.support_link),
+                    segment_local=segment,
+                )
+            )
+    return out
+
+
+def arm_chains(robot: Robot, scene: Scene, candidates: list[contact.Candidate]) -> list[ArmChain]:
+    chains = []
+    for arm in scene.arms:
+        palm = robot.frame_id(arm.palm)
+        joint = robot.model.frames[palm].parentJoint
+        q_index = np.array([robot.model.joints[j].idx_q for j in robot.model.supports[joint][1:]])
+        cands = tuple(i for i, c in enumerate(candidates) if c.arm == arm.name)
+        chains.append(ArmChain(arm.name, palm, joint, q_index, cands))
+    return chains
+
+
+@dataclass
+class Constraint:
+    """Rows of g with their bounds, and a name per row for failure reasons."""
+
+    rows: list = field(default_factory=list)
+    lb: list = field(default_factory=list)
+    ub: list = field(default_factory=list)
+    names: list = field(default_factory=list)
+
+    def add(self, expr, lb: float, ub: float, name: str):
+        self.rows.append(expr)
+        self.lb.append(lb)
+        self.ub.append(ub)
+        self.names.append(name)
+
+
+def wall_rows(robot: Robot, scene: Scene, kin: Kinematics, chains, cons: Constraint) -> None:
+    """The wall is crossed only by the support link: joints before it behind, after it in front."""
+    model = robot.model
+    for arm, chain in zip(scene.arms, chains):
+        support = robot.link_joint(arm.support_link)
+        joints = list(model.supports[chain.palm_joint][1:])
+        for j in joints:
+            if j == joints[0]:
+                continue  # the shoulder is fixed to the pelvis
+            link = model.frames[model.getFrameId(model.names[j])].name
+            # the link ending at joint j, and the one starting there
+            before = _link_of(robot, model.parents[j])
+            after = _link_of(robot, j)
+            y = kin.joints[j].p[1]
+            if j <= support:
+                cons.add(y + robot.radius(before), -ca.inf, scene.wall_y, f"{link} behind the wall")
+            else:
+                cons.add(y - robot.radius(after), scene.wall_y, ca.inf, f"{link} in front of the wall")
+        palm = kin.frame(chain.palm).p[1]
+        cons.add(palm - robot.radius(_link_of(robot, chain.palm_joint)), scene.wall_y, ca.inf, f"{arm.palm} in front of the wall")
+
+
+def _link_of(robot: Robot, joint: int) -> str:
+    """The URDF link moved by `joint` (the body frame attached to it)."""
+    model = robot.model
+    for f in model.frames:
+        if f.parentJoint == joint and f.type == pin.FrameType.BODY and f.name in robot.link_radius:
+            return f.name
+    raise ModelError(f"joint {model.names[joint]!r} moves no link with a collision cylinder")
+
+
+def contact_rows(kin: Kinematics, candidates, gamma, cons: Constraint | None):
+    """φ and t rows per candidate; returns their geometry for the force terms."""
+    geos = []
+    for c in candidates:
+        geo = contact.geometry(c, kin.joints[c.joint].R, kin.joints[c.joint].p, kin.joint_axis_world(c.joint))
+        geos.append(geo)
+        if cons is not None:
+            cons.add(geo.phi, 0.0, ca.inf, f"phi {c.name}")
+            cons.add(geo.t, 0.0, 1.0, f"contact on link {c.name}")
+    return geos
+
+
+def grasp_error(kin: Kinematics, chains, length) -> ca.SX:
+    """g(q) = (‖p_h2 − p_h1‖² − L²) / 2L: the palms stay the bar's length apart.
+
+    As in the paper's 2.5D model, each hand holds its end of the bar at a point and
+    may turn about the vertical there; the bar's own yaw is free.
+    """
+    h1, h2 = kin.frame(chains[0].palm).p, kin.frame(chains[1].palm).p
+    return (ca.sumsqr(h2[:2] - h1[:2]) - length**2) / (2 * length)
+
+
+class ContactNLP:
+    """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
+
+    def __init__(self, robot: Robot, scene: Scene, candidates: list[contact.Candidate], options: Options = Options()):
+        self.robot, self.scene, self.options = robot, scene, options
+        self.candidates = candidates
+        self.chains = arm_chains(robot, scene, candidates)
+        n, nc = robot.nq, len(candidates)
+        self.n, self.nc = n, nc
+        self.force_scale = scene.object_mass * float(-scene.gravity[2])
+        self.height = arm_height(robot)
+
+        x = ca.SX.sym("x", n + nc + 1)
+        p = ca.SX.sym("p", n + 2 + 1 + 1)
+        dtheta, gamma_s, slack_s = x[:n], x[n : n + nc], x[n + nc]
+        theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 3]
+        gamma = self.force_scale * gamma_s
+        slack = SLACK_SCALE * slack_s
+        q = theta + dtheta
+        kin = Kinematics(robot, q)
+
+        cons = Constraint()
+        cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
+        geos = contact_rows(kin, candidates, gamma, cons)
+        phi = ca.vertcat(*[g.phi for g in geos])
+        cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
+
+        hands = [kin.frame(c.palm).p for c in self.chains]
+        center = (hands[0] + hands[1]) / 2
+        h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
+        on_robot = [(hands[i], -h_c[i][:3], -h_c[i][3:]) for i in range(2)]
+        supports = [
+            (geo.axis_point, geo.force(c.side, gamma[k]), ca.DM.zeros(3)) for k, (c, geo) in enumerate(zip(candidates, geos))
+        ]
+        zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
+        zmp_err = zmp - ca.DM(scene.zmp_desired)
+        cons.add(scene.safe_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle")
+        obj_err = p_des - center[:2]
+        cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
+        wall_rows(robot, scene, kin, self.chains, cons)
+
+        if options.torque_limits:
+            tau_s = 0
+            for k, (c, geo) in enumerate(zip(candidates, geos)):
+                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(c.side, gamma[k]))
+            tau_h = 0
+            for i, chain in enumerate(self.chains):
+                tau_h = tau_h + kin.jacobian(chain.palm_joint, hands[i]).T @ h_c[i]
+            margin = ca.sqrt(ca.sumsqr(tau_h) + 1e-12)
+            limit = robot.effort_limit
+            for j in range(n):
+                name = f"torque limit {robot.joint_names[j]}"
+                cons.add(tau_s[j] + margin, -ca.inf, limit[j], name)
+                cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
+
+        w = scene.weights
+        cost = w.object * ca.sumsqr(obj_err) + w.motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
+        if options.balance == "uniform":
+            left = sum(gamma_s[k] for k in self.chains[0].candidates)
+            right = sum(gamma_s[k] for k in self.chains[1].candidates)
+            cost = cost + w.balance * (left - right) ** 2
+
+        self.x, self.p = x, p
+        self.f = cost
+        self.g = ca.vertcat(*cons.rows)
+        self.lbg = np.array(cons.lb, dtype=float)
+        self.ubg = np.array(cons.ub, dtype=float)
+        self.row_names = cons.names
+        self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in candidates])
+        self.g_fun = ca.Function("g", [x, p], [self.g])
+        self.f_fun = ca.Function("f", [x, p], [cost])
+        self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
+        self._solver = self._make_solver(options.solver)
+
+    def bounds(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lbx = np.concatenate([np.maximum(self.robot.q_min - theta, -STEP_LIMIT), np.zeros(self.nc + 1)])
+        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, STEP_LIMIT), np.full(self.nc + 1, np.inf)])
+        return lbx, ubx
+
+    def _make_solver(self, kind: str):
+        common = {"print_time": False, "error_on_fail": False}
+        if kind == "ipopt":
+            # no bound relaxation: γ ≥ 0 and the joint limits then hold exactly
+            ipopt = {"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.bound_relax_factor": 0.0}
+            return ca.nlpsol("ipopt", "ipopt", self.nlp, {**common, **ipopt})
+        opts = {
+            **common,
+            "qpsol": "qpoases",
+            "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+            "hessian_approximation": "exact",
+            "convexify_strategy": CONVEXIFY,
+            "convexify_margin": 1e-6,
+            "max_iter": self.options.max_iter,
+            "tol_pr": 1e-10,
+            "tol_du": 1e-8,
+            "min_step_size": 1e-14,
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+        }
+        return ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+
+    def params(self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None) -> np.ndarray:
+        w3 = self.scene.weights.slack if w_slack is None else w_slack
+        return np.concatenate([theta, p_des, [self.scene.object_length, w3]])
+
+    def solve(self, theta, p_des, warm: dict | None = None, w_slack: float | None = None, mode: tuple | None = None) -> dict:
+        """Solve once. Returns x, multipliers, success flag, iterations and time.
+
+        `mode` (one bool per candidate) pins the contact state through bounds alone:
+        an active candidate gets φ = 0, an inactive one γ = 0. It makes a smooth NLP
+        whose solution starts the full one; the full NLP is `mode=None`.
+        """
+        lbx, ubx = self.bounds(theta)
+        ubg = self.ubg
+        if mode is not None:
+            ubg = ubg.copy()
+            for k, active in enumerate(mode):
+                if active:
+                    ubg[self.phi_rows[k]] = 0.0
+                else:
+                    ubx[self.n + k] = 0.0
+        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": ubg}
+        args["x0"] = np.zeros(self.n + self.nc + 1) if warm is None else warm["x"]
+        if warm is not None and self.options.solver == "sqp":
+            args["lam_x0"], args["lam_g0"] = warm["lam_x"], warm["lam_g"]
+        t0 = time.perf_counter()
+        sol = self._solver(**args)
+        elapsed = time.perf_counter() - t0
+        stats = self._solver.stats()
+        return {
+            "x": np.asarray(sol["x"]).ravel(),
+            "lam_x": np.asarray(sol["lam_x"]).ravel(),
+            "lam_g": np.asarray(sol["lam_g"]).ravel(),
+            "success": bool(stats.get("success", False)),
+            "status": str(stats.get("return_status", "")),
+            "iterations": int(stats.get("iter_count", -1)),
+            "seconds": elapsed,
+        }
+
+    def split(self, x: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """(q, γ in N, s in N·m) from a solution vector."""
+        n, nc = self.n, self.nc
+        return theta + x[:n], self.force_scale * x[n : n + nc], SLACK_SCALE * float(x[n + nc])

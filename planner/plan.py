@@ -1,0 +1,195 @@
+"""Planning a path: one contact-implicit NLP per waypoint, each result checked.
+
+A waypoint's solution is evaluated again with Pinocchio's own kinematics (not the
+casadi expressions the solver saw) and every constraint is checked there. Any
+failure marks the waypoint "failed" with its reasons, and the next waypoint starts
+from the last solved one: a failed result is never used as a motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from planner import contact, statics, torque
+from planner.errors import PlanningError
+from planner.grasp import initial_configuration
+from planner.model import Robot
+from planner.nlp import ContactNLP, Options, candidates_for
+from planner.scene import Scene
+
+#: a support carries force, and enters N_S, above this (N)
+ACTIVE_FORCE = 1e-3
+#: allowed violation of an equality or inequality, in its own unit (m, N·m)
+TOL = 1e-6
+#: complementarity allowed at each candidate, γ·φ (N·m)
+COMPLEMENTARITY_TOL = 1e-4
+
+
+@dataclass
+class Waypoint:
+    index: int
+    status: str
+    reason: str
+    q: np.ndarray
+    desired: np.ndarray
+    gamma: np.ndarray
+    slack: float
+    solve_ms: float
+    iterations: int
+    solver: str
+    report: dict = field(default_factory=dict)
+
+
+def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> dict:
+    """Everything about one configuration and support-force vector, from Pinocchio."""
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    pin.computeJointJacobians(model, data, q)
+    z = float(data.oMf[robot.frame_id(scene.arms[0].palm)].translation[2])
+    hands = []
+    for arm in scene.arms:
+        fid = robot.frame_id(arm.palm)
+        hands.append((arm, fid, np.array(data.oMf[fid].translation)))
+    center = (hands[0][2] + hands[1][2]) / 2
+    h_c = [statics.to_numpy(h) for h in statics.hand_wrenches([h[2] for h in hands], center, scene.object_wrench)]
+    on_robot = [(h[2], -w[:3], -w[3:]) for h, w in zip(hands, h_c)]
+    com = robot.com(data, q)
+
+    rows, supports, J_active = [], [], []
+    tau_s = np.zeros(robot.nq)
+    for k, c in enumerate(candidates):
+        M = data.oMi[c.joint]
+        axis = M.rotation @ np.array([0.0, 0.0, 1.0])
+        geo = contact.geometry(c, M.rotation, M.translation, axis)
+        f = statics.to_numpy(geo.force(c.side, float(gamma[k])))
+        point = statics.to_numpy(geo.axis_point)
+        J6 = pin.getJointJacobian(model, data, c.joint, pin.LOCAL_WORLD_ALIGNED)
+        J = J6[:3] - pin.skew(point - M.translation) @ J6[3:]
+        tau_s += torque.support_torque([J], [f], robot.nq)
+        if gamma[k] > ACTIVE_FORCE:
+            J_active.append(J)
+        supports.append((point, f, np.zeros(3)))
+        a, b = (statics.to_numpy(x) for x in geo.segment)
+        rows.append(
+            {
+                "name": c.name,
+                "arm": c.arm,
+                "link": c.link,
+                "env_point": c.env_point.tolist(),
+                "link_segment": [a.tolist(), b.tolist()],
+                "link_radius": c.radius,
+                "phi": float(geo.phi),
+                "t": float(geo.t),
+                "gamma": float(gamma[k]),
+                "point": statics.to_numpy(geo.surface_point(c.side, c.radius)).tolist(),
+                "force": f.tolist(),
+            }
+        )
+    J_hands = [pin.getFrameJacobian(model, data, h[1], pin.LOCAL_WORLD_ALIGNED) for h in hands]
+    tau_h = torque.object_torque(J_hands, h_c)
+    N_S = torque.support_nullspace(J_active, robot.nq)
+    tau = torque.joint_torques(tau_s, N_S, tau_h)
+    zmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot + supports))
+    fzmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot))
+    return {
+        "q": q,
+        "com": com,
+        "object": {"desired": np.array([*desired, z]), "actual": center},
+        "zmp": zmp,
+        "fzmp": fzmp,
+        "hands": [
+            {"arm": h[0].name, "frame": h[0].palm, "point": h[2].tolist(), "force": w[:3].tolist(), "moment": w[3:].tolist()}
+            for h, w in zip(hands, h_c)
+        ],
+        "contacts": rows,
+        "tau": tau,
+        "tau_support": tau_s,
+        "tau_object": tau_h,
+        "nullspace": N_S,
+        "palm_y": [float(h[2][1]) for h in hands],
+    }
+
+
+def violations(robot: Robot, scene: Scene, ev: dict, gamma: np.ndarray) -> list[str]:
+    """Every constraint the evaluated waypoint breaks, in words."""
+    out = []
+    q = ev["q"]
+    if not np.all(np.isfinite(q)) or not np.all(np.isfinite(gamma)):
+        return ["the solver returned non-finite values"]
+    for j, name in enumerate(robot.joint_names):
+        if q[j] < robot.q_min[j] - 1e-9 or q[j] > robot.q_max[j] + 1e-9:
+            out.append(f"joint {name} at {q[j]:.4f} rad is outside [{robot.q_min[j]}, {robot.q_max[j]}]")
+        if abs(ev["tau"][j]) > robot.effort_limit[j] + TOL:
+            out.append(f"torque of {name} {ev['tau'][j]:.2f} N·m exceeds its limit {robot.effort_limit[j]}")
+    hands = [np.array(h["point"]) for h in ev["hands"]]
+    grasp = abs(np.linalg.norm(hands[1][:2] - hands[0][:2]) - scene.object_length)
+    if grasp > TOL:
+        out.append(f"the hands are {grasp:.2e} m off the bar's length: the grasp is lost")
+    for c in ev["contacts"]:
+        if c["phi"] < -TOL:
+            out.append(f"{c['name']}: the link penetrates the edge by {-c['phi']:.2e} m")
+        if c["gamma"] < -TOL:
+            out.append(f"{c['name']}: the support pulls ({c['gamma']:.2e} N)")
+        if c["gamma"] * max(c["phi"], 0.0) > COMPLEMENTARITY_TOL:
+            out.append(f"{c['name']}: force {c['gamma']:.2f} N at a distance {c['phi']:.2e} m (γ·φ > {COMPLEMENTARITY_TOL})")
+        if c["gamma"] > ACTIVE_FORCE and not (-TOL <= c["t"] <= 1 + TOL):
+            out.append(f"{c['name']}: the contact point is off the link")
+    margin = np.linalg.norm(ev["zmp"] - scene.zmp_desired)
+    if margin > scene.safe_radius + TOL:
+        out.append(f"ZMP {margin:.4f} m from the centre, outside the safe circle r_s = {scene.safe_radius}")
+    err = np.linalg.norm(ev["object"]["desired"][:2] - ev["object"]["actual"][:2])
+    if err > scene.object_tolerance + TOL:
+        out.append(f"object {err:.4f} m from its target, beyond r_o = {scene.object_tolerance}")
+    return out
+
+
+class Planner:
+    """Plans waypoints of one scene; holds the NLPs so they are built once."""
+
+    def __init__(self, robot: Robot, scene: Scene, options: Options = Options(), q_start: np.ndarray | None = None):
+        self.robot, self.scene, self.options = robot, scene, options
+        self.q_start = initial_configuration(robot, scene) if q_start is None else np.asarray(q_start, float)
+        self.candidates = candidates_for(robot, scene, self.q_start)
+        self.nlp = ContactNLP(robot, scene, self.candidates, options)
+        self._fallback = None
+
+    def fallback(self) -> ContactNLP:
+        if self._fallback is None:
+            opts = Options(solver="ipopt", balance=self.options.balance, torque_limits=self.options.torque_limits)
+            self._fallback = ContactNLP(self.robot, self.scene, self.candidates, opts)
+        return self._fallback
+
+    def solve_waypoint(self, index: int, theta: np.ndarray, desired: np.ndarray, warm: dict | None):
+        """Solve, check, and fall back to IPOPT when the first solver's answer does not hold."""
+        if not np.all(np.isfinite(desired)) or desired.shape != (2,):
+            raise PlanningError(f"waypoint {index}: the target must be two finite numbers (x, y), got {desired!r}")
+        attempts = [(self.options.solver, self.nlp)]
+        if self.options.solver == "sqp":
+            attempts.append(("ipopt", self.fallback()))
+        total_ms, iters, reasons = 0.0, 0, []
+        for name, problem in attempts:
+            res = problem.solve(theta, desired, warm if name == self.options.solver else None)
+            total_ms += res["seconds"] * 1e3
+            iters += res["iterations"]
+            q, gamma, slack = problem.split(res["x"], theta)
+            ev = evaluate(self.robot, self.scene, self.candidates, q, gamma, desired)
+            broken = violations(self.robot, self.scene, ev, gamma)
+            if res["success"] and not broken:
+                return Waypoint(index, "solved", "", q, desired, gamma, slack, total_ms, iters, name, ev), res
+            why = broken if res["success"] else [f"{name} did not converge ({res['status']})", *broken]
+            reasons.append(f"{name}: " + "; ".join(why))
+        return Waypoint(index, "failed", " | ".join(reasons), q, desired, gamma, slack, total_ms, iters, name, ev), None
+
+    def plan(self, path: np.ndarray | None = None) -> list[Waypoint]:
+        path = self.scene.path_xy() if path is None else np.asarray(path, float)
+        theta, warm, out = self.q_start.copy(), None, []
+        for k, desired in enumerate(path):
+            wp, res = self.solve_waypoint(k, theta, np.asarray(desired, float), warm)
+            out.append(wp)
+            if wp.status == "solved":
+                theta, warm = wp.q, res
+        return out

@@ -1,0 +1,221 @@
+"""Scene files (TOML): the glovebox, the feet, the object, the arms and the task.
+
+Every number of the experiment that is not in the URDF lives in the scene file,
+with its reason beside it. `load_scene` checks each value and names the key to fix.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.errors import SceneError
+from planner.model import REPO_ROOT
+
+SCENES = REPO_ROOT / "assets" / "scenes"
+
+
+@dataclass(frozen=True)
+class Port:
+    name: str
+    center_x: float
+    radius: float
+
+    def edges(self) -> dict[str, float]:
+        """x of the port's two edges in the arm plane, by name."""
+        return {"left_edge": self.center_x - self.radius, "right_edge": self.center_x + self.radius}
+
+
+@dataclass(frozen=True)
+class Arm:
+    name: str
+    palm: str
+    support_link: str
+    port: str
+    posture: np.ndarray
+    rests_on: str | None
+
+
+@dataclass(frozen=True)
+class Weights:
+    object: float
+    motion: float
+    slack: float
+    force: float
+    balance: float
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    path: Path
+    robot: str
+    gravity: np.ndarray
+    wall_y: float
+    ports: dict[str, Port]
+    support_polygon: np.ndarray
+    object_mass: float
+    object_length: float
+    object_start: np.ndarray
+    drive_force: np.ndarray
+    arms: tuple[Arm, ...]
+    safe_radius: float
+    object_tolerance: float
+    weights: Weights
+    path_displacement: np.ndarray
+    waypoints: int
+
+    @property
+    def zmp_desired(self) -> np.ndarray:
+        """p_R^d: the centroid of the support polygon."""
+        return polygon_centroid(self.support_polygon)
+
+    @property
+    def object_wrench(self) -> np.ndarray:
+        """h_o, applied by the hands on the object: carry its weight, plus the drive force."""
+        force = self.drive_force - self.object_mass * self.gravity
+        return np.concatenate([force, np.zeros(3)])
+
+    def path_xy(self) -> np.ndarray:
+        """The desired object centre (x, y) at each waypoint: a straight, evenly spaced path."""
+        s = np.linspace(0.0, 1.0, self.waypoints)[:, None]
+        return self.object_start[None, :] + s * self.path_displacement[None, :]
+
+
+def polygon_centroid(vertices: np.ndarray) -> np.ndarray:
+    x, y = vertices[:, 0], vertices[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+
+
+def _get(table: dict, key: str, where: str):
+    if key not in table:
+        raise SceneError(f"{where}: missing key '{key}'")
+    return table[key]
+
+
+def _number(table: dict, key: str, where: str, *, positive: bool = False, nonneg: bool = False) -> float:
+    value = _get(table, key, where)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SceneError(f"{where}.{key} must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise SceneError(f"{where}.{key} must be > 0, got {value}")
+    if nonneg and value < 0:
+        raise SceneError(f"{where}.{key} must be >= 0, got {value}")
+    return float(value)
+
+
+def _vector(table: dict, key: str, where: str, size: int | None = None) -> np.ndarray:
+    value = _get(table, key, where)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SceneError(f"{where}.{key} must be a list of numbers, got {value!r}") from None
+    if arr.ndim != 1 or (size is not None and arr.size != size):
+        raise SceneError(f"{where}.{key} must be a list of {size} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise SceneError(f"{where}.{key} must be finite, got {value!r}")
+    return arr
+
+
+def _polygon(value, where: str) -> np.ndarray:
+    try:
+        poly = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SceneError(f"{where} must be a list of [x, y] pairs") from None
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all(np.isfinite(poly)):
+        raise SceneError(f"{where} must be at least 3 finite [x, y] pairs")
+    edges = np.roll(poly, -1, axis=0) - poly
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if np.any(turns <= 0):
+        raise SceneError(f"{where} must be convex and counter-clockwise (seen from +z)")
+    return poly
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load `assets/scenes/<name>.toml`, or a path to a TOML file."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = SCENES / f"{name_or_path}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in SCENES.glob("*.toml"))
+        raise SceneError(f"scene {name_or_path!r} not found (no {path}); known scenes: {', '.join(known)}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path.name} is not valid TOML: {exc}") from exc
+    return parse_scene(data, path)
+
+
+def parse_scene(data: dict, path: Path) -> Scene:
+    where = path.name
+    world = _get(data, "world", where)
+    box = _get(data, "glovebox", where)
+    ports = {}
+    for i, p in enumerate(_get(box, "ports", f"{where}.glovebox")):
+        w = f"{where}.glovebox.ports[{i}]"
+        port = Port(str(_get(p, "name", w)), _number(p, "center_x", w), _number(p, "radius", w, positive=True))
+        ports[port.name] = port
+    obj = _get(data, "object", where)
+    arms = []
+    for i, a in enumerate(_get(data, "arms", where)):
+        w = f"{where}.arms[{i}]"
+        arm = Arm(
+            name=str(_get(a, "name", w)),
+            palm=str(_get(a, "palm", w)),
+            support_link=str(_get(a, "support_link", w)),
+            port=str(_get(a, "port", w)),
+            posture=_vector(a, "posture", w),
+            rests_on=a.get("rests_on"),
+        )
+        if arm.port not in ports:
+            raise SceneError(f"{w}.port is {arm.port!r}, which is not one of the ports {sorted(ports)}")
+        if arm.rests_on is not None and arm.rests_on not in ports[arm.port].edges():
+            raise SceneError(f"{w}.rests_on must be one of {sorted(ports[arm.port].edges())}, got {arm.rests_on!r}")
+        arms.append(arm)
+    if len(arms) != 2:
+        raise SceneError(f"{where}: the planner needs exactly two [[arms]], got {len(arms)}")
+    plan = _get(data, "planner", where)
+    w = _get(plan, "weights", f"{where}.planner")
+    ww = f"{where}.planner.weights"
+    weights = Weights(
+        object=_number(w, "object", ww, positive=True),
+        motion=_number(w, "motion", ww, positive=True),
+        slack=_number(w, "slack", ww, positive=True),
+        force=_number(w, "force", ww, nonneg=True),
+        balance=_number(w, "balance", ww, nonneg=True),
+    )
+    task = _get(data, "path", where)
+    waypoints = _get(task, "waypoints", f"{where}.path")
+    if not isinstance(waypoints, int) or isinstance(waypoints, bool) or waypoints < 2:
+        raise SceneError(f"{where}.path.waypoints must be an integer >= 2, got {waypoints!r}")
+    gravity = _vector(world, "gravity", f"{where}.world", 3)
+    if gravity[2] >= 0 or np.any(gravity[:2] != 0):
+        raise SceneError(f"{where}.world.gravity must point down along -z, got {gravity.tolist()}")
+    return Scene(
+        name=path.stem,
+        path=path,
+        robot=str(_get(data, "robot", where)),
+        gravity=gravity,
+        wall_y=_number(box, "wall_y", f"{where}.glovebox"),
+        ports=ports,
+        support_polygon=_polygon(
+            _get(_get(data, "support_polygon", where), "vertices", where), f"{where}.support_polygon.vertices"
+        ),
+        object_mass=_number(obj, "mass", f"{where}.object", positive=True),
+        object_length=_number(obj, "length", f"{where}.object", positive=True),
+        object_start=_vector(obj, "start", f"{where}.object", 2),
+        drive_force=_vector(obj, "drive_force", f"{where}.object", 3),
+        arms=tuple(arms),
+        safe_radius=_number(plan, "safe_radius", f"{where}.planner", positive=True),
+        object_tolerance=_number(plan, "object_tolerance", f"{where}.planner", positive=True),
+        weights=weights,
+        path_displacement=_vector(task, "displacement", f"{where}.path", 2),
+        waypoints=waypoints,
+    )

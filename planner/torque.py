@@ -1,0 +1,40 @@
+"""The null-space torque controller (Eqs. 7-11), on Pinocchio's Jacobians.
+
+Convention: τ = Jᵀ w, with w the wrench the robot applies on what it touches (the
+bar at the hands, the port edges at the supports). Eq. 7's J_i is taken as the
+6×n world-aligned frame Jacobian of hand i, so that it matches the 6-vector that
+W_C⁺ h_o gives per hand; the paper calls J_i translational, which would drop the
+hands' moments. For the planar arms only the yaw moment produces torque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def object_torque(hand_jacobians: Sequence[np.ndarray], hand_wrenches: Sequence[np.ndarray]) -> np.ndarray:
+    """Eq. 7: τ_h = Jᵀ W_C⁺ h_o = Σ_i J_iᵀ h_Ci, with h_Ci what hand i applies on the bar."""
+    return sum(J.T @ h for J, h in zip(hand_jacobians, hand_wrenches))
+
+
+def support_torque(support_jacobians: Sequence[np.ndarray], forces_on_robot: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """Eq. 9: τ_S = J_Sᵀ f_S, f_S = −(force on the robot): what the arm pushes on the edge with."""
+    tau = np.zeros(n)
+    for J, f in zip(support_jacobians, forces_on_robot):
+        tau += J.T @ (-np.asarray(f))
+    return tau
+
+
+def support_nullspace(support_jacobians: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """Eq. 11: N_S = I − J_Sᵀ (J_Sᵀ)⁺, with J_S the stacked translational Jacobians of the active supports."""
+    if len(support_jacobians) == 0:
+        return np.eye(n)
+    JT = np.vstack(support_jacobians).T
+    return np.eye(n) - JT @ np.linalg.pinv(JT, rcond=1e-10)
+
+
+def joint_torques(tau_support: np.ndarray, nullspace: np.ndarray, tau_object: np.ndarray) -> np.ndarray:
+    """Eq. 10: τ = τ_S + N_S τ_h."""
+    return tau_support + nullspace @ tau_object
