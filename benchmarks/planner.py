@@ -1,0 +1,163 @@
+"""Planner benchmark: three solvers on the identical NLP, side by side in one run.
+
+    python -m benchmarks.planner [--repeats 5] [--goals 200]
+
+- "planner": `--solver sqp` as shipped (casadi sqpmethod + qpOASES, warm-started,
+  falling back to IPOPT when its answer does not verify);
+- "ipopt": casadi IPOPT with default options (bound relaxation off);
+- "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
+Success means the answer passes every check of `planner.plan.violations`.
+Writes the table to BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import minimize
+
+from planner.model import load_robot
+from planner.nlp import ContactNLP, Options
+from planner.plan import Planner, evaluate, violations
+from planner.scene import load_scene
+
+
+class Slsqp:
+    """scipy SLSQP on ContactNLP's f and g, with casadi's exact derivatives."""
+
+    def __init__(self, nlp: ContactNLP):
+        self.nlp = nlp
+        x, p = nlp.x, nlp.p
+        self.f = ca.Function("f", [x, p], [nlp.f, ca.gradient(nlp.f, x)])
+        self.g = ca.Function("g", [x, p], [nlp.g, ca.jacobian(nlp.g, x)])
+        eq = nlp.lbg == nlp.ubg
+        self.eq, self.lo, self.hi = eq, ~eq & np.isfinite(nlp.lbg), ~eq & np.isfinite(nlp.ubg)
+
+    def solve(self, theta, desired, warm=None):
+        nlp = self.nlp
+        p = nlp.params(theta, desired)
+        lbx, ubx = nlp.bounds(theta)
+        x0 = np.zeros(nlp.x.numel()) if warm is None else warm["x"]
+
+        def g(x):
+            return np.asarray(self.g(x, p)[0]).ravel()
+
+        def jg(x):
+            return np.asarray(self.g(x, p)[1])
+
+        cons = [
+            {"type": "eq", "fun": lambda x: g(x)[self.eq] - nlp.lbg[self.eq], "jac": lambda x: jg(x)[self.eq]},
+            {"type": "ineq", "fun": lambda x: g(x)[self.lo] - nlp.lbg[self.lo], "jac": lambda x: jg(x)[self.lo]},
+            {"type": "ineq", "fun": lambda x: nlp.ubg[self.hi] - g(x)[self.hi], "jac": lambda x: -jg(x)[self.hi]},
+        ]
+        t0 = time.perf_counter()
+        r = minimize(
+            lambda x: float(self.f(x, p)[0]),
+            x0,
+            jac=lambda x: np.asarray(self.f(x, p)[1]).ravel(),
+            bounds=list(zip(lbx, np.where(np.isinf(ubx), None, ubx), strict=True)),
+            constraints=cons,
+            method="SLSQP",
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
+        return {"x": r.x, "success": bool(r.success), "seconds": time.perf_counter() - t0}
+
+
+def _check(planner, x, theta, desired, split) -> bool:
+    q, gamma, _ = split(x, theta)
+    ev = evaluate(planner.robot, planner.scene, planner.candidates, q, gamma, desired)
+    return not violations(planner.robot, planner.scene, ev, gamma)
+
+
+def run_path(name, planner, solve, split, path):
+    times, ok, theta, warm = [], [], planner.q_start.copy(), None
+    t_plan = time.perf_counter()
+    for desired in path:
+        res, seconds = solve(theta, desired, warm)
+        good = res is not None and _check(planner, res["x"], theta, desired, split)
+        times.append(seconds)
+        ok.append(good)
+        if good:
+            theta, warm = split(res["x"], theta)[0], res
+    return times, ok, time.perf_counter() - t_plan
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--goals", type=int, default=200)
+    args = ap.parse_args()
+    scene = load_scene("paper")
+    robot = load_robot(scene.robot)
+    planner = Planner(robot, scene, Options(solver="sqp"))
+    ipopt = ContactNLP(robot, scene, planner.candidates, Options(solver="ipopt"))
+    slsqp = Slsqp(planner.nlp)
+
+    def s_planner(theta, desired, warm):
+        t0 = time.perf_counter()
+        wp, res = planner.solve_waypoint(0, theta, desired, warm)
+        return (res if wp.status == "solved" else None), time.perf_counter() - t0
+
+    def s_ipopt(theta, desired, warm):
+        res = ipopt.solve(theta, desired, None)
+        return (res if res["success"] else None), res["seconds"]
+
+    def s_slsqp(theta, desired, warm):
+        res = slsqp.solve(theta, desired, warm)
+        return (res if res["success"] else None), res["seconds"]
+
+    solvers = {"planner (sqp + fallback)": s_planner, "casadi ipopt": s_ipopt, "scipy slsqp": s_slsqp}
+    split = planner.nlp.split
+    path = scene.path_xy()
+    rows = {}
+    for name, solve in solvers.items():
+        per, plans, succ = [], [], []
+        for _ in range(args.repeats):
+            t, ok, total = run_path(name, planner, solve, split, path)
+            per += t
+            plans.append(total)
+            succ += ok
+        rows[name] = {"per": np.array(per) * 1e3, "plan": np.array(plans) * 1e3, "path_ok": np.mean(succ)}
+
+    rng = np.random.default_rng(0)
+    start = scene.object_start
+    goals = start + np.column_stack([rng.uniform(-0.08, 0.08, args.goals), rng.uniform(0.0, 0.09, args.goals)])
+    solved = {name: [] for name in solvers}
+    for desired in goals:
+        for name, solve in solvers.items():
+            res, _ = solve(planner.q_start, desired, None)
+            solved[name].append(res is not None and _check(planner, res["x"], planner.q_start, desired, split))
+    feasible = np.any(np.array(list(solved.values())), axis=0)
+
+    lines = [
+        "## Planner (`python -m benchmarks.planner`)",
+        "",
+        f"Paper path (9 waypoints) x {args.repeats}, then {args.goals} random goals from the start "
+        f"(within 8 cm sideways, 0-9 cm forward); {int(feasible.sum())} of them solved by at least one solver.",
+        "",
+        "| solver | per waypoint median (ms) | p95 | max | whole plan median (ms) | paper-path success "
+        "| random-goal success (of feasible) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name in solvers:
+        r = rows[name]
+        rg = np.array(solved[name])[feasible].mean() if feasible.any() else float("nan")
+        lines.append(
+            f"| {name} | {np.median(r['per']):.2f} | {np.percentile(r['per'], 95):.2f} | {r['per'].max():.2f} | "
+            f"{np.median(r['plan']):.1f} | {100 * r['path_ok']:.0f}% | {100 * rg:.1f}% |"
+        )
+    base = np.median(rows["planner (sqp + fallback)"]["per"])
+    ratios = ", ".join(f"{n} {np.median(rows[n]['per']) / base:.1f}x" for n in solvers)
+    lines += ["", "Median ratio to the planner: " + ratios, ""]
+    text = "\n".join(lines)
+    print(text)
+    out = Path(__file__).resolve().parent.parent / "BENCHMARKS.md"
+    out.write_text("# Benchmarks\n\nMachine: 2 cores, shared and noisy; read ratios, not absolutes.\n\n" + text)
+
+
+if __name__ == "__main__":
+    main()
