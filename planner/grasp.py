@@ -39,7 +39,7 @@ def initial_configuration(robot: Robot, scene: Scene) -> np.ndarray:
         for i in range(2):
             cons.add(palm[i] - end[i], 0.0, 0.0, "grasp")
     rests = {f"{a.name}_arm/{a.port}_port.{a.rests_on}" for a in scene.arms if a.rests_on}
-    for c, geo in zip(candidates, nlp.contact_rows(kin, candidates, None, None)):
+    for c, geo in zip(candidates, nlp.contact_rows(kin, candidates, None)):
         if c.name in rests:
             cons.add(geo.phi, 0.0, 0.0, f"{c.name} rests on its edge")
         else:

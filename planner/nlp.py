@@ -166,7 +166,7 @@ def _link_of(robot: Robot, joint: int) -> str:
     raise ModelError(f"joint {model.names[joint]!r} moves no link with a collision cylinder")
 
 
-def contact_rows(kin: Kinematics, candidates, gamma, cons: Constraint | None):
+def contact_rows(kin: Kinematics, candidates, cons: Constraint | None):
     """φ and t rows per candidate; returns their geometry for the force terms."""
     geos = []
     for c in candidates:
@@ -211,7 +211,7 @@ class ContactNLP:
 
         cons = Constraint()
         cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
-        geos = contact_rows(kin, candidates, gamma, cons)
+        geos = contact_rows(kin, candidates, cons)
         phi = ca.vertcat(*[g.phi for g in geos])
         cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
 
