@@ -73,7 +73,7 @@ def _check(planner, x, theta, desired, split) -> bool:
     return not violations(planner.robot, planner.scene, ev, gamma)
 
 
-def run_path(name, planner, solve, split, path):
+def run_path(planner, solve, split, path):
     times, ok, theta, warm = [], [], planner.q_start.copy(), None
     t_plan = time.perf_counter()
     for desired in path:
@@ -117,7 +117,7 @@ def main() -> None:
     for name, solve in solvers.items():
         per, plans, succ = [], [], []
         for _ in range(args.repeats):
-            t, ok, total = run_path(name, planner, solve, split, path)
+            t, ok, total = run_path(planner, solve, split, path)
             per += t
             plans.append(total)
             succ += ok

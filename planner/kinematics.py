@@ -77,7 +77,6 @@ class Kinematics:
         """6×nq world-aligned Jacobian [linear; angular] of a world point carried by `joint`."""
         model = self.robot.model
         cols = [ca.SX.zeros(6, 1) if isinstance(point, ca.SX) else ca.DM.zeros(6, 1)] * model.nv
-        cols = list(cols)
         for j in model.supports[joint][1:]:
             w = self.joint_axis_world(j)
             cols[model.joints[j].idx_v] = ca.vertcat(ca.cross(w, point - self.joints[j].p), w)
