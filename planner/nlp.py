@@ -224,7 +224,7 @@ class ContactNLP:
         ]
         zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
         zmp_err = zmp - ca.DM(scene.zmp_desired)
-        cons.add(scene.safe_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle")
+        cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
         obj_err = p_des - center[:2]
         cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
         wall_rows(robot, scene, kin, self.chains, cons)
@@ -317,7 +317,12 @@ class ContactNLP:
         t0 = time.perf_counter()
         sol = self._solver(**args)
         elapsed = time.perf_counter() - t0
-        stats = self._solver.stats()
+        try:
+            stats = self._solver.stats()
+        except RuntimeError as exc:
+            # casadi's sqpmethod can fail to build its own stats after a QP failure
+            # ("construction from null"); that is a failed solve, never a crash.
+            stats = {"success": False, "return_status": f"no solver stats ({exc})".splitlines()[0]}
         return {
             "x": np.asarray(sol["x"]).ravel(),
             "lam_x": np.asarray(sol["lam_x"]).ravel(),

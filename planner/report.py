@@ -62,6 +62,7 @@ def plan_document(planner: Planner, waypoints: list[Waypoint]) -> dict:
         "support_polygon": _list(scene.support_polygon),
         "zmp_desired": _list(scene.zmp_desired),
         "safe_radius": scene.safe_radius,
+        "zmp_margin": scene.zmp_margin,
         "object_tolerance": scene.object_tolerance,
         "object_wrench": _list(scene.object_wrench),
         "weights": {

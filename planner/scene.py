@@ -64,10 +64,16 @@ class Scene:
     drive_force: np.ndarray
     arms: tuple[Arm, ...]
     safe_radius: float
+    zmp_margin: float
     object_tolerance: float
     weights: Weights
     path_displacement: np.ndarray
     waypoints: int
+
+    @property
+    def planning_radius(self) -> float:
+        """The radius the planner keeps the ZMP within: r_s less the margin."""
+        return self.safe_radius - self.zmp_margin
 
     @property
     def zmp_desired(self) -> np.ndarray:
@@ -109,6 +115,13 @@ def _number(table: dict, key: str, where: str, *, positive: bool = False, nonneg
     if nonneg and value < 0:
         raise SceneError(f"{where}.{key} must be >= 0, got {value}")
     return float(value)
+
+
+def _margin(plan: dict, where: str) -> float:
+    margin, radius = _number(plan, "zmp_margin", where, nonneg=True), _number(plan, "safe_radius", where, positive=True)
+    if margin >= radius:
+        raise SceneError(f"{where}.zmp_margin ({margin}) must be smaller than safe_radius ({radius})")
+    return margin
 
 
 def _vector(table: dict, key: str, where: str, size: int | None = None) -> np.ndarray:
@@ -214,6 +227,7 @@ def parse_scene(data: dict, path: Path) -> Scene:
         drive_force=_vector(obj, "drive_force", f"{where}.object", 3),
         arms=tuple(arms),
         safe_radius=_number(plan, "safe_radius", f"{where}.planner", positive=True),
+        zmp_margin=_margin(plan, f"{where}.planner"),
         object_tolerance=_number(plan, "object_tolerance", f"{where}.planner", positive=True),
         weights=weights,
         path_displacement=_vector(task, "displacement", f"{where}.path", 2),

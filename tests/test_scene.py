@@ -59,3 +59,8 @@ def test_unreachable_start_is_a_scene_error(tmp_path, robot):
     scene = load_scene(_write(tmp_path, PAPER.replace("start = [0.0, 0.62]", "start = [0.0, 1.60]")))
     with pytest.raises(SceneError, match="no configuration holds the bar"):
         initial_configuration(robot, scene)
+
+
+def test_margin_must_leave_a_circle(tmp_path):
+    with pytest.raises(SceneError, match=r"zmp_margin \(0.2\) must be smaller than safe_radius \(0.15\)"):
+        load_scene(_write(tmp_path, PAPER.replace("zmp_margin = 0.002", "zmp_margin = 0.2")))
