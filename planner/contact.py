@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from planner.statics import as_casadi
+from planner.statics import as_casadi, cross, numeric
 
 
 @dataclass(frozen=True)
@@ -64,16 +64,25 @@ class ContactGeometry:
 
 
 def geometry(candidate: Candidate, R, p, axis) -> ContactGeometry:
-    """Eq. 5's φ for a link whose joint frame is (R, p) and whose joint axis is `axis`."""
-    R, p, axis = as_casadi(R), as_casadi(p), as_casadi(axis)
+    """Eq. 5's φ for a link whose joint frame is (R, p) and whose joint axis is `axis`.
+
+    numpy inputs give numpy values (control rate), casadi inputs casadi ones (the NLP).
+    """
     a_local, b_local = candidate.segment_local
-    a = p + R @ ca.DM(a_local)
-    b = p + R @ ca.DM(b_local)
+    e = candidate.env_point
+    if numeric(R, p, axis):
+        R, p, axis = (np.asarray(v, dtype=float) for v in (R, p, axis))
+        cross_, dot = cross, np.dot
+    else:
+        R, p, axis = as_casadi(R), as_casadi(p), as_casadi(axis)
+        a_local, b_local, e = ca.DM(a_local), ca.DM(b_local), ca.DM(e)
+        cross_, dot = ca.cross, ca.dot
+    a = p + R @ a_local
+    b = p + R @ b_local
     u = (b - a) / candidate.length
-    n = ca.cross(axis, u)
-    e = ca.DM(candidate.env_point)
-    along = ca.dot(u, e - a)
-    phi = candidate.side * ca.dot(n, e - a) - candidate.radius
+    n = cross_(axis, u)
+    along = dot(u, e - a)
+    phi = candidate.side * dot(n, e - a) - candidate.radius
     return ContactGeometry(phi=phi, t=along / candidate.length, axis_point=a + along * u, normal=n, segment=(a, b))
 
 

@@ -8,6 +8,7 @@ radii of the links' collision cylinders.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,7 @@ class Robot:
         """Joint names in the order of q and tau."""
         return [self.model.names[i] for i in range(1, self.model.njoints)]
 
-    @property
+    @cached_property
     def mass(self) -> float:
         """Total mass, the fixed base included (see `com`)."""
         return float(sum(inertia.mass for inertia in self.model.inertias))

@@ -13,15 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from planner import contact, statics, torque
+from planner import statics
+from planner.controller import ACTIVE_FORCE, eq10, hand_points, supports
 from planner.errors import PlanningError
 from planner.grasp import initial_configuration
 from planner.model import Robot
 from planner.nlp import ContactNLP, Options, candidates_for
 from planner.scene import Scene
 
-#: a support carries force, and enters N_S, above this (N)
-ACTIVE_FORCE = 1e-3
 #: allowed violation of an equality or inequality, in its own unit (m, N·m)
 TOL = 1e-6
 #: complementarity allowed at each candidate, γ·φ (N·m)
@@ -49,31 +48,17 @@ def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.nd
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
     pin.computeJointJacobians(model, data, q)
-    z = float(data.oMf[robot.frame_id(scene.arms[0].palm)].translation[2])
-    hands = []
-    for arm in scene.arms:
-        fid = robot.frame_id(arm.palm)
-        hands.append((arm, fid, np.array(data.oMf[fid].translation)))
-    center = (hands[0][2] + hands[1][2]) / 2
-    h_c = [statics.to_numpy(h) for h in statics.hand_wrenches([h[2] for h in hands], center, scene.object_wrench)]
-    on_robot = [(h[2], -w[:3], -w[3:]) for h, w in zip(hands, h_c)]
+    points = hand_points(robot, scene, data)
+    z = float(points[0][2])
+    center = (points[0] + points[1]) / 2
+    h_c = statics.hand_wrenches(points, center, scene.object_wrench)
+    on_robot = [(p, -w[:3], -w[3:]) for p, w in zip(points, h_c)]
     com = robot.com(data, q)
-
-    rows, supports, J_active = [], [], []
-    tau_s = np.zeros(robot.nq)
-    for k, c in enumerate(candidates):
-        M = data.oMi[c.joint]
-        axis = M.rotation @ np.array([0.0, 0.0, 1.0])
-        geo = contact.geometry(c, M.rotation, M.translation, axis)
-        f = statics.to_numpy(geo.force(c.side, float(gamma[k])))
-        point = statics.to_numpy(geo.axis_point)
-        J6 = pin.getJointJacobian(model, data, c.joint, pin.LOCAL_WORLD_ALIGNED)
-        J = J6[:3] - pin.skew(point - M.translation) @ J6[3:]
-        tau_s += torque.support_torque([J], [f], robot.nq)
-        if gamma[k] > ACTIVE_FORCE:
-            J_active.append(J)
-        supports.append((point, f, np.zeros(3)))
-        a, b = (statics.to_numpy(x) for x in geo.segment)
+    sup = supports(robot, data, candidates, gamma)
+    tau, tau_s, tau_h, N_S = eq10(robot, scene, data, sup, gamma, h_c)
+    rows = []
+    for c, s, g in zip(candidates, sup, gamma):
+        a, b = s.geometry.segment
         rows.append(
             {
                 "name": c.name,
@@ -82,19 +67,16 @@ def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.nd
                 "env_point": c.env_point.tolist(),
                 "link_segment": [a.tolist(), b.tolist()],
                 "link_radius": c.radius,
-                "phi": float(geo.phi),
-                "t": float(geo.t),
-                "gamma": float(gamma[k]),
-                "point": statics.to_numpy(geo.surface_point(c.side, c.radius)).tolist(),
-                "force": f.tolist(),
+                "phi": float(s.geometry.phi),
+                "t": float(s.geometry.t),
+                "gamma": float(g),
+                "point": s.geometry.surface_point(c.side, c.radius).tolist(),
+                "force": s.force.tolist(),
             }
         )
-    J_hands = [pin.getFrameJacobian(model, data, h[1], pin.LOCAL_WORLD_ALIGNED) for h in hands]
-    tau_h = torque.object_torque(J_hands, h_c)
-    N_S = torque.support_nullspace(J_active, robot.nq)
-    tau = torque.joint_torques(tau_s, N_S, tau_h)
-    zmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot + supports))
-    fzmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot))
+    on_links = [(s.geometry.axis_point, s.force, np.zeros(3)) for s in sup]
+    zmp = statics.zmp(com, robot.mass, scene.gravity, on_robot + on_links)
+    fzmp = statics.zmp(com, robot.mass, scene.gravity, on_robot)
     return {
         "q": q,
         "com": com,
@@ -102,15 +84,15 @@ def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.nd
         "zmp": zmp,
         "fzmp": fzmp,
         "hands": [
-            {"arm": h[0].name, "frame": h[0].palm, "point": h[2].tolist(), "force": w[:3].tolist(), "moment": w[3:].tolist()}
-            for h, w in zip(hands, h_c)
+            {"arm": arm.name, "frame": arm.palm, "point": p.tolist(), "force": w[:3].tolist(), "moment": w[3:].tolist()}
+            for arm, p, w in zip(scene.arms, points, h_c)
         ],
         "contacts": rows,
         "tau": tau,
         "tau_support": tau_s,
         "tau_object": tau_h,
         "nullspace": N_S,
-        "palm_y": [float(h[2][1]) for h in hands],
+        "palm_y": [float(p[1]) for p in points],
     }
 
 
@@ -184,10 +166,21 @@ class Planner:
             reasons.append(f"{name}: " + "; ".join(why))
         return Waypoint(index, "failed", " | ".join(reasons), q, desired, gamma, slack, total_ms, iters, name, ev), None
 
-    def plan(self, path: np.ndarray | None = None) -> list[Waypoint]:
+    def plan(self, path: np.ndarray | None = None, start: np.ndarray | None = None, cancelled=None) -> list[Waypoint]:
+        """Solve each waypoint of `path` in turn, warm-started from the last solved one.
+
+        `start` is the configuration to plan from (default: the scene's initial grasp).
+        `cancelled()` is asked between waypoints; when it says True, planning stops
+        and the waypoints so far are returned, so a newer goal never waits.
+        """
         path = self.scene.path_xy() if path is None else np.asarray(path, float)
-        theta, warm, out = self.q_start.copy(), None, []
+        theta = self.q_start.copy() if start is None else np.asarray(start, float)
+        if theta.shape != (self.robot.nq,) or not np.all(np.isfinite(theta)):
+            raise PlanningError(f"the start configuration must be {self.robot.nq} finite numbers, got {theta!r}")
+        warm, out = None, []
         for k, desired in enumerate(path):
+            if cancelled is not None and cancelled():
+                break
             wp, res = self.solve_waypoint(k, theta, np.asarray(desired, float), warm)
             out.append(wp)
             if wp.status == "solved":

@@ -91,6 +91,18 @@ class Scene:
         s = np.linspace(0.0, 1.0, self.waypoints)[:, None]
         return self.object_start[None, :] + s * self.path_displacement[None, :]
 
+    @property
+    def waypoint_spacing(self) -> float:
+        """The distance between waypoints of the scene's path; goals are planned at this spacing."""
+        return float(np.linalg.norm(self.path_displacement)) / (self.waypoints - 1)
+
+    def path_between(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """A straight path from start to goal (x, y), evenly spaced at no more than waypoint_spacing."""
+        start, goal = np.asarray(start, float), np.asarray(goal, float)
+        steps = max(1, int(np.ceil(np.linalg.norm(goal - start) / self.waypoint_spacing - 1e-9)))
+        s = np.linspace(0.0, 1.0, steps + 1)[:, None]
+        return start[None, :] + s * (goal - start)[None, :]
+
 
 def polygon_centroid(vertices: np.ndarray) -> np.ndarray:
     x, y = vertices[:, 0], vertices[:, 1]

@@ -8,8 +8,8 @@ Sign conventions, used by every module of the planner:
 - A wrench "on the robot" is what the environment or the object applies to it; the
   hands therefore feel −h_Ci.
 
-These functions take numpy arrays or casadi SX/MX/DM and return casadi values, so
-the NLP and the numeric checks use the same equations.
+These functions take casadi SX/MX/DM and return casadi values for the NLP, or take
+numpy arrays and return numpy arrays at the control rate: the same equations.
 """
 
 from __future__ import annotations
@@ -36,8 +36,27 @@ def to_numpy(x) -> np.ndarray:
     return np.asarray(x, dtype=float).ravel()
 
 
-def skew(v) -> ca.SX:
+def numeric(*xs) -> bool:
+    """True when every input is a number array: then the functions here compute in numpy.
+
+    numpy is what the control-rate callers need (a casadi DM operation costs
+    microseconds each); the NLP passes SX and gets SX, from the same formulas.
+    """
+    return all(not isinstance(x, (ca.SX, ca.MX, ca.DM)) for x in xs)
+
+
+def cross(a, b) -> np.ndarray:
+    """a × b for 3-vectors; np.cross's generality costs ~10 µs a call."""
+    a1, a2, a3 = np.ravel(a)
+    b1, b2, b3 = np.ravel(b)
+    return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+
+
+def skew(v):
     """[v]× such that [v]× u = v × u."""
+    if numeric(v):
+        x, y, z = np.asarray(v, dtype=float).ravel()
+        return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     v = as_casadi(v)
     z = 0 * v[0]
     return ca.vertcat(
@@ -53,6 +72,10 @@ def wrench_transform(r) -> ca.SX:
     It maps a wrench [f; m] at the contact to the same wrench about the centre:
     m_o = m − r × f.
     """
+    if numeric(r):
+        w = np.eye(6)
+        w[3:, :3] = -skew(r)
+        return w
     r = as_casadi(r)
     eye = ca.DM.eye(3)
     return ca.vertcat(ca.horzcat(eye, ca.DM.zeros(3, 3)), ca.horzcat(-skew(r), eye))
@@ -60,6 +83,9 @@ def wrench_transform(r) -> ca.SX:
 
 def grasp_matrix(contacts: Sequence, center) -> ca.SX:
     """Eq. 3: W_C = [W_C1 … W_Cn], so that h_o = W_C h_C."""
+    if numeric(center, *contacts):
+        center = np.asarray(center, dtype=float)
+        return np.hstack([wrench_transform(center - np.asarray(p, dtype=float)) for p in contacts])
     center = as_casadi(center)
     return ca.horzcat(*[wrench_transform(center - as_casadi(p)) for p in contacts])
 
@@ -71,7 +97,10 @@ def hand_wrenches(contacts: Sequence, center, h_o) -> list:
     Returns one 6-vector [f; m] per hand: what that hand applies on the object.
     """
     w = grasp_matrix(contacts, center)
-    h_c = w.T @ ca.solve(w @ w.T, as_casadi(h_o))
+    if numeric(w, h_o):
+        h_c = w.T @ np.linalg.solve(w @ w.T, np.asarray(h_o, dtype=float))
+    else:
+        h_c = w.T @ ca.solve(w @ w.T, as_casadi(h_o))
     return [h_c[6 * i : 6 * i + 6] for i in range(len(contacts))]
 
 
@@ -86,6 +115,13 @@ def zmp(com, mass: float, gravity, wrenches: Sequence[tuple]) -> ca.SX:
     Eq. 2 as printed repeats p_Ci × f_Ci; the second term is the support's p_Si × f_Si.
     Leaving the support forces out of `wrenches` gives the FZMP.
     """
+    if numeric(com, *(x for w in wrenches for x in w)):
+        weight = mass * np.asarray(gravity, dtype=float)
+        force, moment = weight.copy(), cross(com, weight)
+        for point, f, m in wrenches:
+            force = force + np.ravel(f)
+            moment = moment + cross(point, f) + np.ravel(m)
+        return np.array([-moment[1] / force[2], moment[0] / force[2]])
     weight = mass * as_casadi(gravity)
     force = weight
     moment = ca.cross(as_casadi(com), weight)

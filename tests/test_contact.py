@@ -1,3 +1,4 @@
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -27,3 +28,15 @@ def test_passing_through_the_edge_is_negative_not_positive():
     R, p, axis = np.eye(3), np.array([0.3, 0, 0]), np.array([0, 0, 1.0])  # link moved past the edge at x = 0.2
     geo = contact.geometry(_candidate([0.2, 0.1, 0], -1.0), R, p, axis)
     assert float(geo.phi) == pytest.approx(-0.1 - 0.05)
+
+
+def test_numpy_and_casadi_geometry_agree():
+    rng = np.random.default_rng(5)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    p, axis = rng.normal(size=3), R[:, 2]
+    c = _candidate(rng.normal(size=3), 1.0)
+    fast = contact.geometry(c, R, p, axis)
+    slow = contact.geometry(c, ca.DM(R), ca.DM(p), ca.DM(axis))
+    assert isinstance(fast.phi, float | np.floating)
+    for name in ("phi", "t", "axis_point", "normal"):
+        np.testing.assert_allclose(statics.to_numpy(getattr(fast, name)), statics.to_numpy(getattr(slow, name)), atol=1e-12)

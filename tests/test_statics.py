@@ -1,3 +1,4 @@
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -35,7 +36,7 @@ def test_zmp_counts_pure_moments():
 
 
 def test_wrench_transform_moves_the_moment():
-    W = np.asarray(statics.wrench_transform([0.5, 0.0, 0.0]).full())
+    W = np.asarray(statics.wrench_transform([0.5, 0.0, 0.0]))
     h = W @ np.array([0, 0, 10.0, 0, 0, 0])
     # a 10 N upward force 0.5 m to the -x side of the centre: m = -r × f = (0, 5, 0)
     np.testing.assert_allclose(h, [0, 0, 10, 0, 5, 0], atol=1e-12)
@@ -48,7 +49,7 @@ def test_hand_wrenches_split_the_load_and_reproduce_h_o():
     h_c = [statics.to_numpy(h) for h in statics.hand_wrenches(hands, center, h_o)]
     np.testing.assert_allclose(h_c[0][:3], [0, 5, 58.86], atol=1e-9)
     np.testing.assert_allclose(h_c[1][:3], [0, 5, 58.86], atol=1e-9)
-    W = np.asarray(statics.grasp_matrix(hands, center).full())
+    W = np.asarray(statics.grasp_matrix(hands, center))
     np.testing.assert_allclose(W @ np.concatenate(h_c), h_o, atol=1e-9)
 
 
@@ -62,3 +63,18 @@ def test_zmp_depends_on_the_bar_only_through_its_centre():
         terms = [(hands[i], -h_c[i][:3], -h_c[i][3:]) for i in range(2)]
         results.append(statics.to_numpy(statics.zmp([0, 0, 0.9], 54.0, G, terms)))
     np.testing.assert_allclose(results[0], results[1], atol=1e-12)
+
+
+def test_numpy_and_casadi_paths_agree():
+    rng = np.random.default_rng(3)
+    hands = [rng.normal(size=3), rng.normal(size=3)]
+    center, h_o = (hands[0] + hands[1]) / 2, rng.normal(size=6)
+    as_dm = [ca.DM(h) for h in hands]
+    for fast, slow in zip(statics.hand_wrenches(hands, center, h_o), statics.hand_wrenches(as_dm, ca.DM(center), ca.DM(h_o))):
+        assert isinstance(fast, np.ndarray)
+        np.testing.assert_allclose(fast, statics.to_numpy(slow), atol=1e-12)
+    wrenches = [(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)) for _ in range(3)]
+    com, g = rng.normal(size=3), np.array([0.0, 0.0, -9.81])
+    fast = statics.zmp(com, 54.0, g, wrenches)
+    slow = statics.zmp(ca.DM(com), 54.0, g, [tuple(ca.DM(x) for x in w) for w in wrenches])
+    np.testing.assert_allclose(fast, statics.to_numpy(slow), atol=1e-12)

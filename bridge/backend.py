@@ -1,0 +1,42 @@
+"""The one interface between the bridge and a robot.
+
+The bridge's safety logic talks only to a Backend. The default is `bridge.sim.SimRobot`;
+a real Valkyrie backend would implement the same four methods on IHMC's controller
+API (whole-body joint-space messages in, robot configuration data and foot
+force/torque sensors out).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the robot reports, in the plan's world frame and SI units."""
+
+    q: np.ndarray  # (n,) rad
+    tau: np.ndarray  # (n,) N·m, as applied
+    gamma: np.ndarray  # (k,) N, support force magnitude per candidate
+    contact_forces: np.ndarray  # (k, 3) N, force on the robot
+    contact_points: np.ndarray  # (k, 3) m
+    zmp: np.ndarray  # (2,) m
+    fzmp: np.ndarray  # (2,) m
+    object: np.ndarray  # (3,) m, the bar's centre
+
+
+class Backend(Protocol):
+    joint_names: list[str]
+
+    def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
+        """Track q_des with feed-forward torque tau (already checked and clamped by the bridge)."""
+
+    def hold(self) -> None:
+        """Hold the current configuration; no further motion until the next command."""
+
+    def measure(self) -> Measurement: ...
+
+    def close(self) -> None: ...

@@ -1,0 +1,277 @@
+"""`glovebox bridge`: the only process that talks to the robot.
+
+It hosts the Zenoh router of the embedded default, and enforces safety by itself
+through `bridge.safety.Guard`. Every path into the robot goes through the guard:
+commands, approvals, aborts, resets, the planner's liveliness, the watchdog and the
+ZMP check. Callbacks are short (decode, decide, send), so no key waits behind
+another; the measurement and state publishing run on the bridge's own thread.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from bridge.safety import Guard, Limits
+from bridge.sim import SimRobot
+from glovebox import schema
+from glovebox.schema import Keys, WireError
+from glovebox.session import Endpoints, open_session
+from planner.grasp import initial_configuration
+from planner.model import load_robot
+from planner.nlp import candidates_for
+from planner.scene import load_scene
+
+#: the guard's periodic checks (watchdog, stream start) run at this period
+TICK_NS = 1_000_000
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    endpoints: Endpoints
+    prefix: str = "glovebox/valkyrie"
+    scene: str = "paper"
+    state_hz: float = 200.0
+    watchdog_ms: float = 20.0
+    path_tolerance: float = 0.02
+    bar_mass: float | None = None
+    q_noise: float = 0.0
+    force_noise: float = 0.0
+    seed: int | None = None
+    stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
+
+
+class _Log:
+    """stderr lines, at most `per_s` a second, so a flood of bad input cannot flood the log."""
+
+    def __init__(self, per_s: float = 20.0):
+        self.period, self.next, self.dropped = 1.0 / per_s, 0.0, 0
+
+    def __call__(self, text: str) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            self.dropped += 1
+            return
+        extra = f" (+{self.dropped} lines dropped)" if self.dropped else ""
+        print(f"bridge: {text}{extra}", file=sys.stderr, flush=True)
+        self.next, self.dropped = now + self.period, 0
+
+
+class Bridge:
+    def __init__(self, cfg: BridgeConfig):
+        self.cfg = cfg
+        self.keys = Keys(cfg.prefix)
+        scene = load_scene(cfg.scene)
+        robot = load_robot(scene.robot)
+        q0 = initial_configuration(robot, scene)
+        self.candidates = candidates_for(robot, scene, q0)
+        self.robot, self.scene = robot, scene
+        self.backend = SimRobot(
+            robot,
+            scene,
+            self.candidates,
+            q0,
+            bar_mass=cfg.bar_mass,
+            q_noise=cfg.q_noise,
+            force_noise=cfg.force_noise,
+            seed=cfg.seed,
+        )
+        limits = Limits(
+            q_min=robot.q_min,
+            q_max=robot.q_max,
+            effort=robot.effort_limit,
+            safe_radius=scene.safe_radius,
+            zmp_center=scene.zmp_desired,
+            path_tolerance=cfg.path_tolerance,
+            watchdog_ns=int(cfg.watchdog_ms * 1e6),
+        )
+        self.guard = Guard(limits, robot.joint_names)
+        self.robot_lock = threading.Lock()
+        self.measurement = self.backend.measure()
+        self.state_seq = 0
+        self.log = _Log()
+        self.events = threading.Event()  # a mode change: publish state now
+        self._stats = np.zeros((200_000 if cfg.stats else 0, 3), dtype=np.int64)
+        self._n_stats = 0
+
+    # -- callbacks: short, and never raising into Zenoh ----------------------
+    def on_cmd(self, sample: zenoh.Sample) -> None:
+        now = time.time_ns()
+        try:
+            msg = schema.decode(schema.Command, sample.payload.to_bytes())
+            q_des = schema.unpack(msg.q_des, self.robot.nq, "q_des", finite=False)
+            tau_ff = schema.unpack(msg.tau_ff, self.robot.nq, "tau_ff", finite=False)
+        except WireError as exc:
+            with self.guard.lock:
+                self.guard.rejected += 1
+                self.guard.last_reject = f"cmd: {exc}"
+            self.log(f"rejected cmd: {exc}")
+            return
+        if self._n_stats < len(self._stats):
+            self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, now)
+            self._n_stats += 1
+        d = self.guard.command(msg.seq, msg.stamp_ns, msg.plan_id, q_des, tau_ff, msg.phase, msg.final, now)
+        if not d.accepted:
+            self.log(f"rejected {d.reason}")
+            return
+        with self.robot_lock:
+            self.backend.command(d.q, d.tau)
+        if d.clamped:
+            self.log(f"cmd seq {msg.seq}: torque clamped to the effort limits on {', '.join(d.clamped)}")
+        if d.final:
+            self.status(f"plan {msg.plan_id} executed to its last waypoint")
+            self.events.set()
+
+    def on_abort(self, sample: zenoh.Sample) -> None:
+        # fail safe: anything on `abort` aborts, decodable or not
+        try:
+            msg = schema.decode(schema.Abort, sample.payload.to_bytes())
+            who, why = msg.who, msg.reason
+        except WireError as exc:
+            who, why = "unknown", f"undecodable abort message treated as an abort ({exc})"
+        self._stop(self.guard.abort(who, why))
+
+    def on_reset(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = schema.decode(schema.Reset, sample.payload.to_bytes())
+        except WireError as exc:
+            self.log(f"ignored reset: {exc}")
+            return
+        was = self.guard.mode
+        self.guard.reset()
+        self.status(f"reset by {msg.who or 'an unnamed sender'} (was {was.value})")
+        self.events.set()
+
+    def on_plan(self, sample: zenoh.Sample) -> None:
+        try:
+            plan = schema.decode(schema.Plan, sample.payload.to_bytes())
+            feasible = plan.feasible and all(w.status == "solved" for w in plan.waypoints)
+            path = np.array([schema.unpack(w.q, self.robot.nq, f"plan {plan.plan_id} q") for w in plan.waypoints])
+        except WireError as exc:
+            self.log(f"ignored plan: {exc}")
+            return
+        self.guard.saw_plan(plan.plan_id, feasible, path if len(path) else None)
+
+    def on_approve(self, query: zenoh.Query) -> None:
+        with query:
+            plan_id = ""
+            try:
+                req = schema.decode(schema.ApproveRequest, query.payload.to_bytes() if query.payload else b"")
+                plan_id = req.plan_id
+                with self.robot_lock:
+                    q = self.backend.measure().q
+                ok, reason = self.guard.approve(req.plan_id, q, time.time_ns())
+            except WireError as exc:
+                req, ok, reason = None, False, f"approve: {exc}"
+            reply = schema.ApproveReply(plan_id=plan_id, accepted=ok, reason=reason)
+            query.reply(self.keys.approve, schema.encode(reply), encoding=schema.encoding(schema.ApproveReply))
+        if ok:
+            self.approved_pub.put(schema.encode(schema.Approval(plan_id=plan_id, who=req.who, stamp_ns=time.time_ns())))
+            self.status(f"plan {plan_id} approved by {req.who or 'an unnamed sender'}")
+            self.events.set()
+        else:
+            self.log(f"refused approval of {plan_id or '?'}: {reason}")
+
+    def on_alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE and str(sample.key_expr) == self.keys.alive("planner"):
+            fault = self.guard.planner_lost()
+            if fault:
+                self._stop(fault)
+
+    # -- state ---------------------------------------------------------------
+    def _stop(self, fault: str) -> None:
+        with self.robot_lock:
+            self.backend.hold()
+        self.log(fault)
+        self.status(fault)
+        self.events.set()
+
+    def status(self, text: str) -> None:
+        msg = schema.Status(process="bridge", stamp_ns=time.time_ns(), state=self.guard.mode.value, text=text)
+        self.status_pub.put(schema.encode(msg))
+
+    def publish_state(self) -> None:
+        m, g = self.measurement, self.guard
+        with g.lock:
+            msg = schema.State(
+                seq=self.state_seq,
+                stamp_ns=time.time_ns(),
+                mode=g.mode.value,
+                plan_id=g.approved.plan_id if g.approved else "",
+                q=schema.pack(m.q),
+                tau=schema.pack(m.tau),
+                contact_forces=schema.pack(m.contact_forces),
+                contact_points=schema.pack(m.contact_points),
+                gamma=schema.pack(m.gamma),
+                zmp=schema.pack(m.zmp),
+                fzmp=schema.pack(m.fzmp),
+                zmp_distance=float(np.linalg.norm(m.zmp - self.scene.zmp_desired)),
+                object=schema.pack(m.object),
+                phase=g.last_phase,
+                fault=g.fault,
+                clamped=list(g.clamped),
+                accepted=g.accepted,
+                rejected=g.rejected,
+                last_reject=g.last_reject,
+            )
+        self.state_seq += 1
+        self.state_pub.put(schema.encode(msg))
+
+    def _measure(self) -> None:
+        with self.robot_lock:
+            self.measurement = self.backend.measure()
+        fault = self.guard.check_zmp(float(np.linalg.norm(self.measurement.zmp - self.scene.zmp_desired)))
+        if fault:
+            self._stop(fault)
+
+    # -- the process -----------------------------------------------------------
+    def run(self, stop: threading.Event, ready: threading.Event | None = None) -> None:
+        k = self.keys
+        with open_session(self.cfg.endpoints) as session:
+            enc = schema.encoding
+            self.state_pub = session.declare_publisher(k.state, encoding=enc(schema.State), express=True)
+            self.status_pub = session.declare_publisher(k.status, encoding=enc(schema.Status))
+            self.approved_pub = session.declare_publisher(
+                k.approved, encoding=enc(schema.Approval), congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            subs = [
+                session.declare_subscriber(k.cmd, self.on_cmd),
+                session.declare_subscriber(k.abort, self.on_abort),
+                session.declare_subscriber(k.reset, self.on_reset),
+                session.declare_subscriber(k.plan, self.on_plan),
+                session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True),
+            ]
+            queryable = session.declare_queryable(k.approve, self.on_approve, complete=True)
+            token = session.liveliness().declare_token(k.alive("bridge"))
+            self.status("bridge up: holding, no approved plan")
+            if ready is not None:
+                ready.set()
+            print(f"bridge: up, router on {', '.join(self.cfg.endpoints.listen) or 'the configured endpoints'}", flush=True)
+            period_ns = int(1e9 / self.cfg.state_hz)
+            next_state = time.monotonic_ns()
+            try:
+                while not stop.is_set():
+                    now = time.monotonic_ns()
+                    if now >= next_state or self.events.is_set():
+                        self.events.clear()
+                        self._measure()
+                        self.publish_state()
+                        next_state = now + period_ns
+                    fault = self.guard.tick(time.time_ns())
+                    if fault:
+                        self._stop(fault)
+                    time.sleep(TICK_NS / 1e9)
+            finally:
+                token.undeclare()
+                queryable.undeclare()
+                for s in subs:
+                    s.undeclare()
+                self.backend.close()
+                if self.cfg.stats:
+                    np.save(self.cfg.stats, self._stats[: self._n_stats])

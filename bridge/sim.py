@@ -1,0 +1,120 @@
+"""The simulated robot: a quasi-static model of the paper's 2.5D robot, on Pinocchio.
+
+Each step is a static equilibrium:
+- the stiff joint servos put the arms at the commanded q;
+- the bar hangs in the hands with its true mass, which may differ from the planned
+  one, split between the hands by W_C⁺ (Eqs. 3-4);
+- the support forces are what the commanded torques push the touching links onto
+  their edges with, read through Eq. 10 backwards:
+
+      τ − N_S τ_h = J_Sᵀ f_S,  f_S ≥ 0 along each edge's normal,
+
+  solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge, with
+  N_S taken over those that end up loaded.
+
+Rigid quasi-static contact is statically indeterminate; this closure is the paper's
+own controller model, so a nominal run reproduces the plan and any divergence comes
+from the perturbations (the bar's mass, sensor noise). The measured ZMP and FZMP then
+follow from Eqs. 1-2 with those forces. Noise is added to what is reported, never to
+the physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import nnls
+
+from bridge.backend import Measurement
+from planner import statics, torque
+from planner.controller import ACTIVE_FORCE, hand_points, supports
+from planner.model import Robot
+from planner.scene import Scene
+
+#: a link within this of an edge touches it and may push on it (m)
+CONTACT_TOLERANCE = 2e-3
+
+
+class SimRobot:
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene,
+        candidates,
+        q0: np.ndarray,
+        bar_mass: float | None = None,
+        q_noise: float = 0.0,
+        force_noise: float = 0.0,
+        seed: int | None = None,
+    ):
+        self.robot, self.scene, self.candidates = robot, scene, list(candidates)
+        self.joint_names = robot.joint_names
+        self.q = np.array(q0, dtype=float)
+        self.tau = np.zeros(robot.nq)
+        mass = scene.object_mass if bar_mass is None else float(bar_mass)
+        if not np.isfinite(mass) or mass < 0:
+            raise ValueError(f"bar mass must be a finite number >= 0 kg, got {bar_mass!r}")
+        self.object_wrench = scene.drive_force - mass * scene.gravity
+        self.object_wrench = np.concatenate([self.object_wrench, np.zeros(3)])
+        self.q_noise, self.force_noise = float(q_noise), float(force_noise)
+        self.rng = np.random.default_rng(seed)
+        self.data = robot.model.createData()
+
+    def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
+        self.q = np.array(q_des, dtype=float)
+        self.tau = np.array(tau, dtype=float)
+
+    def hold(self) -> None:
+        """The servos keep q; the torque stays what it was, so the supports keep their load."""
+
+    def support_forces(self) -> tuple[np.ndarray, list, list[np.ndarray], np.ndarray]:
+        """(γ, supports, hand points, h_C): the quasi-static solution at the current q and τ."""
+        model, data = self.robot.model, self.data
+        pin.framesForwardKinematics(model, data, self.q)
+        pin.computeJointJacobians(model, data, self.q)
+        points = hand_points(self.robot, self.scene, data)
+        h_c = statics.hand_wrenches(points, (points[0] + points[1]) / 2, self.object_wrench)
+        J_h = [pin.getFrameJacobian(model, data, self.robot.frame_id(a.palm), pin.LOCAL_WORLD_ALIGNED) for a in self.scene.arms]
+        tau_h = torque.object_torque(J_h, h_c)
+        unit = supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
+        gamma = np.zeros(len(self.candidates))
+        loaded = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
+        for _ in range(len(self.candidates) + 1):  # drop unloaded supports from N_S until the set settles
+            if not loaded:
+                break
+            N_S = torque.support_nullspace([unit[k].jacobian for k in loaded], self.robot.nq)
+            # column k: the joint torque of a unit push of link k on its edge, J_kᵀ (−f_k)
+            A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in loaded])
+            gamma[:] = 0.0
+            gamma[loaded] = nnls(A, self.tau - N_S @ tau_h)[0]
+            still = [k for k in loaded if gamma[k] > ACTIVE_FORCE]
+            if still == loaded:
+                break
+            loaded = still
+        return gamma, unit, points, h_c
+
+    def measure(self) -> Measurement:
+        gamma, unit, points, h_c = self.support_forces()
+        if self.force_noise > 0:
+            gamma = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)
+        forces = np.array([g * s.force for g, s in zip(gamma, unit)])
+        axis_points = [s.geometry.axis_point for s in unit]
+        on_hands = [(p, -w[:3], -w[3:]) for p, w in zip(points, h_c)]
+        on_links = [(p, f, np.zeros(3)) for p, f in zip(axis_points, forces)]
+        com = self.robot.com(self.data, self.q)
+        zmp = statics.zmp(com, self.robot.mass, self.scene.gravity, on_hands + on_links)
+        fzmp = statics.zmp(com, self.robot.mass, self.scene.gravity, on_hands)
+        q = self.q + (self.rng.normal(0.0, self.q_noise, self.q.shape) if self.q_noise > 0 else 0.0)
+        return Measurement(
+            q=q,
+            tau=self.tau.copy(),
+            gamma=gamma,
+            contact_forces=forces,
+            contact_points=np.array([s.geometry.surface_point(c.side, c.radius) for s, c in zip(unit, self.candidates)]),
+            zmp=zmp,
+            fzmp=fzmp,
+            object=(points[0] + points[1]) / 2,
+        )
+
+    def close(self) -> None:
+        pass

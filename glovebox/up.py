@@ -1,0 +1,92 @@
+"""`glovebox up`: bridge, planner and GUI as separate processes on 127.0.0.1.
+
+The bridge starts first: its session is the Zenoh router the others connect to.
+Ctrl-C or SIGTERM stops every child within STOP_S, by SIGTERM and then SIGKILL, and
+a child that dies takes the others down with it, so nothing is left running.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+from glovebox.session import _tcp_port, check_free
+from planner.errors import GloveboxError
+
+STOP_S = 1.5
+READY_S = 60.0
+
+
+def _forward(args, names: list[str]) -> list[str]:
+    out = []
+    for name in names:
+        value = getattr(args, name)
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            out += [flag] if value else []
+        elif value is not None:
+            out += [flag, str(value)]
+    return out
+
+
+def _wait_listening(endpoint: str, proc: subprocess.Popen, timeout: float) -> None:
+    host, port = _tcp_port(endpoint)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise GloveboxError(f"the bridge exited with code {proc.returncode} before its router was up")
+        with socket.socket() as s:
+            if s.connect_ex((host, port)) == 0:
+                return
+        time.sleep(0.05)
+    raise GloveboxError(f"the bridge's router on {endpoint} was not up after {timeout:.0f} s")
+
+
+def stop_all(procs: dict[str, subprocess.Popen]) -> None:
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_S
+    for p in procs.values():
+        try:
+            p.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def up(args) -> int:
+    check_free(args.router)
+    check_free(f"tcp/127.0.0.1:{args.port}")
+    solver = _forward(args, ["scene", "solver", "balance", "no_torque_limits"])
+    base = [sys.executable, "-m", "glovebox.cli"]
+    bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", args.router]
+    bridge += _forward(
+        args, ["state_rate", "watchdog_ms", "path_tolerance", "bar_mass", "q_noise", "force_noise", "seed", "stats"]
+    )
+    planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", args.router]
+    planner += _forward(args, ["rate", "segment_time"])
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        procs["bridge"] = subprocess.Popen(bridge)
+        _wait_listening(args.router, procs["bridge"], READY_S)
+        procs["planner"] = subprocess.Popen(planner)
+        print(f"glovebox up: bridge (router {args.router}) and planner running; prefix {args.prefix}", flush=True)
+        print(f"glovebox up: GUI at http://127.0.0.1:{args.port} (the GUI process is not built yet: issue 4)", flush=True)
+        print("glovebox up: Ctrl-C stops everything", flush=True)
+        while not stop.wait(0.1):
+            for name, p in procs.items():
+                if p.poll() is not None:
+                    print(f"glovebox up: {name} exited with code {p.returncode}; stopping the others", file=sys.stderr)
+                    return 1
+        return 0
+    finally:
+        stop_all(procs)
