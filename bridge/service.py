@@ -48,19 +48,24 @@ class BridgeConfig:
 
 
 class _Log:
-    """stderr lines, at most `per_s` a second, so a flood of bad input cannot flood the log."""
+    """stderr lines through a token bucket (bursts of `burst`, then `per_s` a second), so a
+    flood of bad input cannot flood the log; the dropped lines are counted."""
 
-    def __init__(self, per_s: float = 20.0):
-        self.period, self.next, self.dropped = 1.0 / per_s, 0.0, 0
+    def __init__(self, per_s: float = 20.0, burst: int = 50):
+        self.per_s, self.burst = per_s, burst
+        self.tokens, self.last, self.dropped = float(burst), time.monotonic(), 0
 
     def __call__(self, text: str) -> None:
         now = time.monotonic()
-        if now < self.next:
+        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.per_s)
+        self.last = now
+        if self.tokens < 1.0:
             self.dropped += 1
             return
+        self.tokens -= 1.0
         extra = f" (+{self.dropped} lines dropped)" if self.dropped else ""
         print(f"bridge: {text}{extra}", file=sys.stderr, flush=True)
-        self.next, self.dropped = now + self.period, 0
+        self.dropped = 0
 
 
 class Bridge:

@@ -50,7 +50,7 @@ def initial_configuration(robot: Robot, scene: Scene) -> np.ndarray:
         "grasp_ik",
         "ipopt",
         {"x": q, "f": ca.sumsqr(q - posture), "g": ca.vertcat(*cons.rows)},
-        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12},
+        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.bound_relax_factor": 0.0},
     )
     sol = solver(x0=posture, lbx=robot.q_min, ubx=robot.q_max, lbg=cons.lb, ubg=cons.ub)
     if not solver.stats()["success"]:
