@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/glovebox plan --scene paper --out out/paper
+	$(BIN)/glovebox up
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -20,6 +20,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.planner
+	$(BIN)/python -m benchmarks.runtime
 
 clean:
 	rm -rf $(VENV) out

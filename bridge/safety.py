@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import enum
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,7 +85,8 @@ class Guard:
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
         self.lock = threading.RLock()
-        self.mode = Mode.IDLE
+        self._mode = Mode.IDLE
+        self.mode_since_ns = time.time_ns()
         self.fault = ""
         self.latest: tuple[str, bool, np.ndarray | None] | None = None  # (plan id, feasible, path) last seen
         self.approved: ApprovedPlan | None = None
@@ -97,6 +99,16 @@ class Guard:
         self.rejected = 0
         self.last_reject = ""
         self.clamped: list[str] = []
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @mode.setter
+    def mode(self, mode: Mode) -> None:
+        # when the robot entered this mode, for the supervisor and for the abort/hold latency figures
+        if mode != self._mode:
+            self._mode, self.mode_since_ns = mode, time.time_ns()
 
     # -- plans and approval -------------------------------------------------
     def saw_plan(self, plan_id: str, feasible: bool, path: np.ndarray | None) -> None:

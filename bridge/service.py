@@ -22,7 +22,7 @@ from bridge.safety import Guard, Limits
 from bridge.sim import SimRobot
 from glovebox import schema
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session
+from glovebox.session import Endpoints, open_session, prompt_callbacks
 from planner.grasp import initial_configuration
 from planner.model import load_robot
 from planner.nlp import candidates_for
@@ -208,6 +208,7 @@ class Bridge:
                 seq=self.state_seq,
                 stamp_ns=time.time_ns(),
                 mode=g.mode.value,
+                mode_since_ns=g.mode_since_ns,
                 plan_id=g.approved.plan_id if g.approved else "",
                 q=schema.pack(m.q),
                 tau=schema.pack(m.tau),
@@ -237,6 +238,7 @@ class Bridge:
 
     # -- the process -----------------------------------------------------------
     def run(self, stop: threading.Event, ready: threading.Event | None = None) -> None:
+        prompt_callbacks()
         k = self.keys
         with open_session(self.cfg.endpoints) as session:
             enc = schema.encoding

@@ -87,6 +87,7 @@ def _planner(args) -> int:
         rate_hz=args.rate,
         segment_s=args.segment_time,
         options=_options(args),
+        cmd_qos=args.cmd_qos,
     )
     return _until_signal(PlannerService(cfg).run)
 
@@ -125,6 +126,7 @@ def _bridge_args(p: argparse.ArgumentParser) -> None:
 def _planner_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, default=500.0, help="command rate, Hz, up to 1000 (default %(default)s)")
     p.add_argument("--segment-time", type=float, default=0.5, help="execution time per waypoint segment, s")
+    p.add_argument("--cmd-qos", choices=("realtime", "default"), default="realtime", help="Zenoh QoS of the command stream")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -141,6 +141,7 @@ class State(Message):
     seq: int
     stamp_ns: int
     mode: str  # one of bridge.safety.Mode
+    mode_since_ns: int  # when the bridge entered this mode
     plan_id: str  # the approved plan, "" when none
     q: bytes  # (n,) rad
     tau: bytes  # (n,) N·m, applied after clamping

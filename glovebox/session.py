@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import socket
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,19 @@ from planner.errors import GloveboxError
 ROUTER = "tcp/127.0.0.1:7447"
 #: ms; a hung peer is noticed after the lease (Zenoh's default is 10 s)
 LEASE_MS = 1000
+
+
+#: the GIL switch interval of the service processes (s)
+SWITCH_INTERVAL_S = 2e-4
+
+
+def prompt_callbacks() -> None:
+    """Make Zenoh callbacks prompt in this process.
+
+    A callback waits for the GIL behind any computing thread for up to the switch
+    interval, 5 ms by default: far over the command stream's 1 ms latency target.
+    """
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
 
 class SessionError(GloveboxError):

@@ -26,7 +26,7 @@ import zenoh
 
 from glovebox import schema
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session
+from glovebox.session import Endpoints, open_session, prompt_callbacks
 from planner.controller import Controller, hand_points
 from planner.errors import GloveboxError
 from planner.model import load_robot
@@ -47,8 +47,11 @@ class PlannerConfig:
     rate_hz: float = 500.0
     segment_s: float = 0.5
     options: Options = Options()
+    cmd_qos: str = "realtime"  # "default": Zenoh's defaults, the baseline of benchmarks.runtime
 
     def __post_init__(self):
+        if self.cmd_qos not in ("realtime", "default"):
+            raise GloveboxError(f"--cmd-qos {self.cmd_qos!r} must be realtime or default")
         if not 0 < self.rate_hz <= MAX_RATE_HZ:
             raise GloveboxError(f"--rate {self.rate_hz} Hz must be in (0, {MAX_RATE_HZ:.0f}]")
         if not self.segment_s > 0:
@@ -267,6 +270,7 @@ class PlannerService:
 
     # -- the process -----------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:
+        prompt_callbacks()
         k = self.keys
         with open_session(self.cfg.endpoints) as session:
             enc = schema.encoding
@@ -274,13 +278,11 @@ class PlannerService:
             self.plan_pub = session.declare_publisher(
                 k.plan, encoding=enc(schema.Plan), congestion_control=zenoh.CongestionControl.BLOCK
             )
-            self.cmd_pub = session.declare_publisher(
-                k.cmd,
-                encoding=enc(schema.Command),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
+            qos = {}
+            if self.cfg.cmd_qos == "realtime":
+                # express: sent at once, not batched; BLOCK: never dropped; REAL_TIME: ahead of previews and state
+                qos = dict(congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.REAL_TIME, express=True)
+            self.cmd_pub = session.declare_publisher(k.cmd, encoding=enc(schema.Command), **qos)
             subs = [
                 session.declare_subscriber(k.goal, self.on_goal),
                 session.declare_subscriber(k.state, self.on_state),

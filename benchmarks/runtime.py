@@ -1,0 +1,184 @@
+"""Runtime benchmark: the command stream, abort and loss of the planner, over real Zenoh.
+
+    python -m benchmarks.runtime [--seconds 60] [--cycles 10]
+
+Real bridge and planner processes on 127.0.0.1, and a probe session that stands in
+for the GUI: it decodes every state and command. Side by side in one run:
+
+- the command stream, at 500 Hz and 1 kHz, with the planner's QoS (express,
+  BLOCK, REAL_TIME) and with Zenoh's default QoS. One-way latency is the bridge's
+  receipt time minus the planner's stamp (one machine, one clock); jitter is the
+  spread of the bridge's inter-arrival times around the period; loss counts the
+  sequence numbers that never arrived.
+- going to hold, three ways: an abort put on `abort`; the planner SIGKILLed (the
+  bridge sees its liveliness token go); and the planner SIGSTOPped, which a
+  liveliness token does not reveal for a lease, so only the watchdog catches it.
+  Each is timed from the event to the bridge's own stamp of its mode change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.markdown import write_section
+from glovebox import schema
+from tests.stack import Stack, wait_for
+
+TARGET = [0.0, 1.02]
+SEGMENTS = 8  # the paper path's
+
+
+def stream(tmp: Path, rate: float, qos: str, seconds: float) -> dict:
+    stats = tmp / f"stats-{qos}-{rate:.0f}.npy"
+    stack = Stack(
+        tmp,
+        segment_time=seconds / SEGMENTS,
+        bridge_args=["--stats", str(stats)],
+        planner_args=["--rate", str(rate), "--cmd-qos", qos],
+    )
+    try:
+        plan = stack.goal(1, TARGET)
+        assert plan.feasible and stack.approve(plan.plan_id).accepted
+        stack.wait_mode("EXECUTING")
+        stack.wait_mode("IDLE", timeout=seconds * 2 + 10)
+        end = stack.state
+    finally:
+        stack.close()
+    seq, stamp, recv = np.load(stats).T
+    expected = int(np.ceil(seconds * rate - 1e-9)) + 1
+    lat = (recv - stamp) / 1e6
+    gaps = np.diff(recv) / 1e6 - 1e3 / rate
+    return {
+        "rate": rate,
+        "qos": qos,
+        "n": len(seq),
+        "p50": np.median(lat),
+        "p99": np.percentile(lat, 99),
+        "max": lat.max(),
+        "jitter_p99": np.percentile(np.abs(gaps), 99),
+        "lost": expected - len(np.unique(seq)),
+        "rejected": end.rejected,
+    }
+
+
+def _cycle_to_hold(stack: Stack, event) -> float:
+    """Plan, approve, and once executing fire `event`; ms from it to the bridge's hold stamp."""
+    plan = stack.goal(int(time.time_ns() % 2**31), TARGET)
+    assert plan.feasible, plan.reason
+    assert stack.approve(plan.plan_id).accepted
+    stack.wait_mode("EXECUTING")
+    time.sleep(0.2)
+    t0 = time.time_ns()
+    mode = event()
+    held = wait_for(lambda: stack.state if stack.state.mode == mode else None, 5, mode)
+    return (held.mode_since_ns - t0) / 1e6
+
+
+def _abort_stream(stack: Stack) -> None:
+    n = len(stack.statuses)
+    stack.put(stack.keys.abort, schema.Abort(stamp_ns=time.time_ns(), who="benchmark", reason="end the stream"))
+    wait_for(lambda: any(s.process == "planner" and "aborted" in s.text for s in stack.statuses[n:]), 5, "the planner to stop")
+
+
+def _reset(stack: Stack) -> None:
+    stack.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="benchmark"))
+    stack.wait_mode("IDLE")
+
+
+def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
+    out = {"abort": [], "planner SIGKILL (liveliness)": [], "planner SIGSTOP (watchdog only)": []}
+    stack = Stack(tmp, segment_time=0.5)
+    try:
+        for _ in range(cycles):
+
+            def abort():
+                stack.put(stack.keys.abort, schema.Abort(stamp_ns=time.time_ns(), who="benchmark"))
+                return "ABORTED"
+
+            out["abort"].append(_cycle_to_hold(stack, abort))
+            _reset(stack)
+
+            def stop():
+                stack.procs["planner"].send_signal(signal.SIGSTOP)
+                return "HOLD"
+
+            out["planner SIGSTOP (watchdog only)"].append(_cycle_to_hold(stack, stop))
+            stack.procs["planner"].send_signal(signal.SIGCONT)
+            _abort_stream(stack)
+            _reset(stack)
+
+            def kill():
+                stack.procs["planner"].send_signal(signal.SIGKILL)
+                return "HOLD"
+
+            out["planner SIGKILL (liveliness)"].append(_cycle_to_hold(stack, kill))
+            stack.procs["planner"].wait()
+            _reset(stack)
+            stack.alive["planner"] = False
+            stack.start("planner", ["planner", "--prefix", stack.prefix, "--connect", stack.router, "--segment-time", "0.5"])
+            wait_for(lambda: stack.alive.get("planner"), 60, "the restarted planner")
+    finally:
+        stack.close()
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="length of each stream")
+    ap.add_argument("--cycles", type=int, default=10, help="repetitions of each hold event")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        streams = [stream(tmp, rate, qos, args.seconds) for rate in (500.0, 1000.0) for qos in ("realtime", "default")]
+        hold = holds(tmp, args.cycles)
+    lines = [
+        f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles}`, {time.strftime('%Y-%m-%d')}.",
+        "",
+        "Bridge and planner as processes on 127.0.0.1, bridge as router, planner as client; a probe client",
+        "decodes every state and command (the GUI's stand-in until issue 4 lands it).",
+        "",
+        f"Command stream, {args.seconds:g} s of the paper path per row:",
+        "",
+        "| rate | cmd QoS | commands | latency p50 (ms) | p99 | max | jitter p99 (ms) | lost | rejected |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in streams:
+        lines.append(
+            f"| {r['rate']:.0f} Hz | {r['qos']} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | {r['max']:.2f} | "
+            f"{r['jitter_p99']:.3f} | {r['lost']} | {r['rejected']} |"
+        )
+    for rate in (500.0, 1000.0):
+        ours, base = (next(r for r in streams if r["rate"] == rate and r["qos"] == q) for q in ("realtime", "default"))
+        lines.append("")
+        lines.append(f"At {rate:.0f} Hz, p99 latency default/realtime = {base['p99'] / ours['p99']:.2f}x.")
+    lines += [
+        "",
+        f"Time to hold, {args.cycles} cycles each, from the event to the bridge's stamp of its mode change:",
+        "",
+        "| event | median (ms) | p95 | max |",
+        "|---|---|---|---|",
+    ]
+    for name, v in hold.items():
+        lines.append(f"| {name} | {np.median(v):.2f} | {np.percentile(v, 95):.2f} | {v.max():.2f} |")
+    kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (watchdog only)"])
+    lines += ["", f"Median ratio watchdog-only / liveliness: {stop / kill:.1f}x.", ""]
+    fast = next(r for r in streams if r["rate"] == 1000.0 and r["qos"] == "realtime")
+    lines += [
+        "Targets: 1 kHz p99 <= 1 ms and nothing lost: "
+        + ("met" if fast["p99"] <= 1.0 and fast["lost"] == 0 else f"**not met** (p99 {fast['p99']:.3f} ms, lost {fast['lost']})")
+        + f"; abort -> hold <= 5 ms: {'met' if np.median(hold['abort']) <= 5 else '**not met**'} (median); "
+        + f"SIGKILL -> hold <= 25 ms: {'met' if kill <= 25 else '**not met**'} (median)."
+    ]
+    text = "\n".join(lines)
+    print(text)
+    write_section("Runtime (`python -m benchmarks.runtime`)", text)
+
+
+if __name__ == "__main__":
+    main()
