@@ -26,6 +26,7 @@ class Measurement:
     zmp: np.ndarray  # (2,) m
     fzmp: np.ndarray  # (2,) m
     object: np.ndarray  # (3,) m, the bar's centre
+    hands: np.ndarray  # (2, 3) m, the palms
 
 
 class Backend(Protocol):

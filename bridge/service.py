@@ -219,6 +219,7 @@ class Bridge:
                 fzmp=schema.pack(m.fzmp),
                 zmp_distance=float(np.linalg.norm(m.zmp - self.scene.zmp_desired)),
                 object=schema.pack(m.object),
+                hands=schema.pack(m.hands),
                 phase=g.last_phase,
                 fault=g.fault,
                 clamped=list(g.clamped),

@@ -114,6 +114,7 @@ class SimRobot:
             zmp=zmp,
             fzmp=fzmp,
             object=(points[0] + points[1]) / 2,
+            hands=np.array(points),
         )
 
     def close(self) -> None:

@@ -59,6 +59,7 @@ class PlanWaypoint(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     fzmp: bytes  # (2,) m
     object: bytes  # (3,) m, the bar's centre
     object_desired: bytes  # (2,) m
+    hands: bytes  # (2, 3) m, where each palm holds the bar
 
 
 class Plan(Message):
@@ -152,6 +153,7 @@ class State(Message):
     fzmp: bytes  # (2,) m
     zmp_distance: float  # m, |ZMP - centre|
     object: bytes  # (3,) m
+    hands: bytes  # (2, 3) m
     phase: float
     fault: str  # the last fault in words, "" when none
     clamped: list[str]  # joints whose torque was clamped on the last command

@@ -84,6 +84,7 @@ def preview(plan_id: str, goal_id: int, start: np.ndarray, waypoints: list[Waypo
                 fzmp=schema.pack(ev["fzmp"]),
                 object=schema.pack(ev["object"]["actual"]),
                 object_desired=schema.pack(w.desired),
+                hands=schema.pack([h["point"] for h in ev["hands"]]),
             )
         )
     failed = [w for w in waypoints if w.status != "solved"]

@@ -102,7 +102,7 @@ def _plan_msg(stack: Stack, q0: np.ndarray) -> schema.Plan:
         return schema.PlanWaypoint(
             index=i, status="solved", reason="", q=schema.pack(q), tau=schema.pack(np.zeros(8)), gamma=schema.pack(np.zeros(4)),
             contact_points=schema.pack(np.zeros((4, 3))), contact_forces=schema.pack(np.zeros((4, 3))),
-            zmp=z, fzmp=z, object=schema.pack(np.zeros(3)), object_desired=z,
+            zmp=z, fzmp=z, object=schema.pack(np.zeros(3)), object_desired=z, hands=schema.pack(np.zeros((2, 3))),
         )  # fmt: skip
 
     step = np.zeros(8)

@@ -29,14 +29,20 @@
 -->
 <robot name="valkyrie_planar">
   <link name="pelvis">
-    <!-- Legs, pelvis and torso as one block. The CoM sits 2.5 cm behind the stance
-         centre, as a standing humanoid leans back slightly against a forward
-         load; with it the free-standing FZMP starts just inside the safe circle. -->
+    <!-- Legs, pelvis and torso as one block. Its CoM sits 4 mm ahead of the stance
+         centre; with it the free-standing FZMP starts at 0.148 m, just inside the
+         safe circle (r_s = 0.15), and leaves it at the second step, as in the paper. -->
     <inertial>
       <origin xyz="0 0.004 0.95" rpy="0 0 0"/>
       <mass value="45.0"/>
       <inertia ixx="4.0" ixy="0" ixz="0" iyy="4.0" iyz="0" izz="0.6"/>
     </inertial>
+    <!-- For display only (the planner's contacts are the arm links'): legs and
+         torso as one box from the ground to just under the arm plane. -->
+    <collision>
+      <origin xyz="0 -0.05 0.52" rpy="0 0 0"/>
+      <geometry><box size="0.42 0.22 1.04"/></geometry>
+    </collision>
   </link>
 
   <!-- ================= left arm (arm 1 in the paper) ================= -->

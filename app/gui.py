@@ -1,0 +1,336 @@
+"""The browser supervisor in viser: the scene, the overlays, the panel and the plots.
+
+It draws what `app.supervisor.Supervisor` holds and sends what its rules allow, by
+the `Actions` it is given (Zenoh in the service, recorded calls in the tests). It
+computes no physics: forces, ZMP and FZMP come in the bridge's state and the
+planner's preview; the geometry comes from the scene file and the URDF.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from typing import Protocol
+
+import numpy as np
+import viser
+import viser.uplot
+import yourdfpy
+from viser.extras import ViserUrdf
+
+from app.supervisor import ACTIVE_FORCE, Supervisor, View
+from glovebox import schema
+from planner.scene import Scene
+
+#: the camera every browser starts with: behind and above the robot, looking into the glovebox
+CAMERA_POSITION = (0.0, -1.6, 2.4)
+CAMERA_LOOK_AT = (0.0, 0.55, 0.9)
+CAMERA_FOV = 0.9  # rad, vertical
+#: support-force arrows: metres per newton
+ARROW_SCALE = 0.005
+TRAIL = 40
+PREVIEW_PERIOD_S = 0.5
+FLOOR_Z = 0.002
+
+GREEN, RED, GREY, BLUE = (30, 170, 60), (220, 40, 40), (150, 150, 150), (60, 120, 230)
+
+
+class Actions(Protocol):
+    def send_goal(self, goal: schema.Goal) -> None: ...
+    def approve(self, plan_id: str, who: str) -> tuple[bool, str]: ...
+    def abort(self, who: str, reason: str) -> None: ...
+    def reset(self, who: str) -> None: ...
+
+
+def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
+    """(n, 2, 3) segments of a horizontal circle."""
+    a = np.linspace(0, 2 * np.pi, n + 1)
+    p = np.column_stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a), np.full(n + 1, z)])
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def polygon(vertices: np.ndarray, z: float) -> np.ndarray:
+    p = np.column_stack([vertices, np.full(len(vertices), z)])
+    return np.stack([p, np.roll(p, -1, axis=0)], axis=1)
+
+
+def _floor(xy) -> np.ndarray:
+    return np.array([xy[0], xy[1], FLOOR_Z])
+
+
+class Gui:
+    def __init__(
+        self, server: viser.ViserServer, scene: Scene, urdf_path, candidates, arm_z: float, sup: Supervisor, actions: Actions
+    ):
+        self.server, self.scene, self.sup, self.actions = server, scene, sup, actions
+        self.candidates, self.arm_z = list(candidates), arm_z
+        self.trails = {"zmp": deque(maxlen=TRAIL), "fzmp": deque(maxlen=TRAIL)}
+        self.step_shown = -1
+        self.preview_id = ""
+        self._last_step_time = time.monotonic()
+        self._lock = threading.Lock()
+        server.gui.configure_theme(show_share_button=False, control_width="large", titlebar_content=None)
+        cam = server.initial_camera
+        cam.position, cam.look_at, cam.fov = CAMERA_POSITION, CAMERA_LOOK_AT, CAMERA_FOV
+        self._scene(urdf_path)
+        self._panel()
+        server.on_client_connect(self._connected)
+        server.on_client_disconnect(lambda c: sup.disconnected(str(c.client_id)))
+
+    # -- the scene ---------------------------------------------------------------------
+    def _scene(self, urdf_path) -> None:
+        s, sc = self.server.scene, self.scene
+        s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
+        urdf = yourdfpy.URDF.load(str(urdf_path))
+        kw = dict(load_meshes=False, load_collision_meshes=True)
+        self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot", collision_mesh_color_override=(0.75, 0.75, 0.8), **kw)
+        self.ghost = ViserUrdf(
+            self.server, urdf, root_node_name="/ghost", collision_mesh_color_override=(0.3, 0.55, 1.0, 0.35), **kw
+        )
+        self.ghost_root = s.add_frame("/ghost", show_axes=False, visible=False)
+        # the wall, drawn as its outline and the two ports' rims at the arm plane
+        z, y = self.arm_z, sc.wall_y
+        wall = np.array([[-0.8, y, 0.6], [0.8, y, 0.6], [0.8, y, 1.6], [-0.8, y, 1.6]])
+        s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), (90, 90, 90), thickness=0.01)
+        for name, port in sc.ports.items():
+            a = np.linspace(0, 2 * np.pi, 65)
+            ring = np.column_stack([port.center_x + port.radius * np.cos(a), np.full(65, y), z + port.radius * np.sin(a)])
+            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), (60, 60, 60), thickness=0.008)
+        self.candidate_marks = [
+            s.add_icosphere(f"/glovebox/edges/{i}", radius=0.012, color=GREY, position=c.env_point)
+            for i, c in enumerate(self.candidates)
+        ]
+        # floor overlays
+        s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), (40, 40, 40), thickness=0.006)
+        s.add_line_segments("/floor/safe_circle", circle(sc.zmp_desired, sc.safe_radius, FLOOR_Z), GREEN, thickness=0.004)
+        self.zmp = s.add_icosphere("/floor/zmp", radius=0.018, color=GREEN, position=_floor(sc.zmp_desired))
+        self.fzmp = s.add_icosphere("/floor/fzmp", radius=0.018, color=RED, position=_floor(sc.zmp_desired))
+        self.zmp_trail = s.add_point_cloud("/floor/zmp_trail", np.zeros((1, 3)), GREEN, point_size=0.008, point_shape="circle")
+        self.fzmp_trail = s.add_point_cloud("/floor/fzmp_trail", np.zeros((1, 3)), RED, point_size=0.008, point_shape="circle")
+        self.ghost_zmp = s.add_icosphere("/floor/preview_zmp", radius=0.014, color=GREEN, opacity=0.4, visible=False)
+        self.ghost_fzmp = s.add_icosphere("/floor/preview_fzmp", radius=0.014, color=RED, opacity=0.4, visible=False)
+        # the bar, live and previewed, and the force arrows
+        self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), (200, 120, 30), thickness=0.03)
+        self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), (120, 160, 255), thickness=0.02, visible=False)
+        self.arrows = s.add_arrows(
+            "/forces", np.zeros((1, 2, 3)), (230, 80, 20), shaft_radius=0.006, head_radius=0.014, head_length=0.03
+        )
+        self.labels = [s.add_label(f"/forces/label{i}", "", position=c.env_point) for i, c in enumerate(self.candidates)]
+        # the target gizmo: dragged only in the horizontal plane at the arm height
+        start = np.array([*sc.object_start, z])
+        self.gizmo = s.add_transform_controls(
+            "/goal", scale=0.3, active_axes=(True, True, False), disable_rotations=True, disable_axes=True, position=start
+        )
+        self.goal_mark = s.add_icosphere("/goal/mark", radius=0.03, color=GREY)
+        self.gizmo.on_drag_end(self._released)
+
+    # -- the panel -----------------------------------------------------------------------
+    def _panel(self) -> None:
+        g = self.server.gui
+        self.status = g.add_markdown("**IDLE**")
+        self.control = g.add_markdown("")
+        self.take = g.add_button("Take control", icon=viser.Icon.HAND_STOP)
+        self.take.on_click(lambda e: self._take(e))
+        self.approve = g.add_button("Approve", color="green", icon=viser.Icon.CHECK, disabled=True)
+        self.approve.on_click(self._approve)
+        self.abort = g.add_button("Abort", color="orange", icon=viser.Icon.PLAYER_STOP)
+        self.abort.on_click(lambda e: self._abort(e, "abort"))
+        self.estop = g.add_button("E-STOP", color="red", icon=viser.Icon.ALERT_OCTAGON)
+        self.estop.on_click(lambda e: self._abort(e, "E-STOP"))
+        self.reset = g.add_button("Reset…", icon=viser.Icon.REFRESH, disabled=True)
+        self.reset.on_click(self._reset)
+        with g.add_folder("Preview"):
+            self.play = g.add_checkbox("Play preview", initial_value=True)
+            self.step = g.add_slider("Step", min=0, max=1, step=1, initial_value=0, disabled=True)
+            self.preview_text = g.add_markdown("_no preview: drag the target and release it_")
+        with g.add_folder("Live"):
+            x = np.zeros(1)
+            arms = self.sup.arms
+            self.plot_force = g.add_uplot(
+                data=(x, *[x] * len(arms)),
+                series=(
+                    viser.uplot.Series(label="t (s)"),
+                    *[viser.uplot.Series(label=f"‖f_S‖ {a} (N)", stroke=c) for a, c in zip(arms, ("blue", "red"))],
+                ),
+                scales={"x": viser.uplot.Scale(time=False)},
+                title="support force per arm",
+                aspect=2.0,
+            )
+            self.plot_tau = g.add_uplot(
+                data=(x, x, x),
+                series=(
+                    viser.uplot.Series(label="t (s)"),
+                    viser.uplot.Series(label="‖τ‖ (N·m)", stroke="black"),
+                    viser.uplot.Series(label="limit: ‖τ‖ at which a joint saturates", stroke="red", dash=(6, 4)),
+                ),
+                scales={"x": viser.uplot.Scale(time=False)},
+                title="joint torque",
+                aspect=2.0,
+            )
+            self.plot_zmp = g.add_uplot(
+                data=(x, x, x),
+                series=(
+                    viser.uplot.Series(label="t (s)"),
+                    viser.uplot.Series(label="|ZMP − centre| (m)", stroke="green"),
+                    viser.uplot.Series(label="r_s", stroke="red", dash=(6, 4)),
+                ),
+                scales={"x": viser.uplot.Scale(time=False)},
+                title="ZMP distance from the centre",
+                aspect=2.0,
+            )
+
+    # -- callbacks (viser's thread pool): every click is checked here, not trusted -------
+    def _connected(self, client: viser.ClientHandle) -> None:
+        self.sup.connected(str(client.client_id))
+
+    def _notify(self, client, title: str, body: str, color: str = "red") -> None:
+        if client is not None:
+            client.add_notification(title, body, auto_close_seconds=6.0, color=color)
+
+    def _take(self, event) -> None:
+        self.sup.take_control(str(event.client.client_id))
+
+    def _released(self, event) -> None:
+        client = event.client
+        xy = np.asarray(self.gizmo.position[:2], float)
+        out = self.sup.release_goal(str(client.client_id), xy)
+        if isinstance(out, str):
+            self._notify(client, "Target not sent", out)
+            if self.sup.goal is not None:
+                self.gizmo.position = (*self.sup.goal, self.arm_z)
+            return
+        self.actions.send_goal(out)
+
+    def _approve(self, event) -> None:
+        client = event.client
+        ok, why = self.sup.approve_check(str(client.client_id))
+        if not ok:
+            self._notify(client, "Not approved", why)
+            return
+        plan_id = self.sup.preview.plan_id
+        accepted, reason = self.actions.approve(plan_id, f"{self.sup.who}:{client.client_id}")
+        if accepted:
+            self._notify(client, "Approved", f"plan {plan_id} is executing", color="green")
+        else:
+            self._notify(client, "The bridge refused", reason)
+
+    def _abort(self, event, kind: str) -> None:
+        # for every browser, observers included: stopping is never gated
+        self.actions.abort(f"{self.sup.who}:{event.client.client_id}", kind)
+
+    def _reset(self, event) -> None:
+        client = event.client
+        ok, why = self.sup.reset_check(str(client.client_id))
+        if not ok:
+            self._notify(client, "Nothing reset", why)
+            return
+        with client.gui.add_modal("Reset the bridge?") as modal:
+            client.gui.add_markdown(f"The bridge is **{self.sup.live.mode}**: {self.sup.live.fault or 'no fault text'}.")
+            confirm = client.gui.add_button("Reset", color="red")
+            cancel = client.gui.add_button("Cancel")
+
+            @confirm.on_click
+            def _(e) -> None:
+                ok, why = self.sup.reset_check(str(e.client.client_id))
+                if ok:
+                    self.actions.reset(f"{self.sup.who}:{e.client.client_id}")
+                else:
+                    self._notify(e.client, "Nothing reset", why)
+                modal.close()
+
+            cancel.on_click(lambda _: modal.close())
+
+    # -- drawing (the service's refresh thread) ----------------------------------------
+    def refresh(self) -> None:
+        with self._lock, self.server.atomic():
+            self._panel_state()
+            self._live()
+            self._preview()
+            self._plots()
+
+    def _panel_state(self) -> None:
+        sup = self.sup
+        view = sup.view()
+        live = sup.live
+        alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
+        lines = [f"## {view.value}", alive]
+        if live is not None:
+            lines.append(f"ZMP {live.zmp_distance:.3f} m from the centre (r_s {self.scene.safe_radius})")
+            if live.fault:
+                lines.append(f"**Last fault:** {live.fault}")
+            if live.last_reject:
+                lines.append(f"last rejected command ({live.rejected}): {live.last_reject}")
+        if sup.last_status:
+            lines.append(f"_{sup.last_status}_")
+        self.status.content = "\n\n".join(lines)
+        self.control.content = f"Control: {'browser ' + sup.owner if sup.owner else 'nobody'}"
+        owner = sup.owner or ""
+        self.approve.disabled = not sup.approve_check(owner)[0]
+        self.reset.disabled = not sup.reset_check(owner)[0]
+        self.goal_mark.color = sup.goal_color()
+
+    def _live(self) -> None:
+        live = self.sup.live
+        if live is None:
+            return
+        self.robot.update_cfg(live.q)
+        self.bar.points = live.hands[None]
+        for key, handle, trail, xy in (
+            ("zmp", self.zmp, self.zmp_trail, live.zmp),
+            ("fzmp", self.fzmp, self.fzmp_trail, live.fzmp),
+        ):
+            handle.position = _floor(xy)
+            t = self.trails[key]
+            t.append(_floor(xy))
+            trail.points = np.array(t)
+        active = live.gamma > ACTIVE_FORCE
+        for mark, on in zip(self.candidate_marks, active):
+            mark.color = (255, 140, 0) if on else GREY
+        pts = [[p, p + ARROW_SCALE * f] for p, f, on in zip(live.contact_points, live.contact_forces, active) if on]
+        self.arrows.visible = bool(pts)
+        if pts:
+            self.arrows.points = np.array(pts)
+        for label, p, g, on in zip(self.labels, live.contact_points, live.gamma, active):
+            label.visible = bool(on)
+            if on:
+                label.position, label.text = p + np.array([0.0, 0.0, 0.04]), f"{g:.1f} N"
+
+    def _preview(self) -> None:
+        p = self.sup.preview
+        shown = p is not None and p.goal_id == self.sup.goal_id
+        self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
+        if not shown:
+            self.step.disabled = True
+            if self.sup.planning:
+                self.preview_text.content = "_planning…_"
+            return
+        if p.plan_id != self.preview_id:
+            self.preview_id = p.plan_id
+            self.step.max = len(p.q) - 1
+            self.step.value = 0
+            self.step.disabled = False
+        if self.play.value and time.monotonic() - self._last_step_time > PREVIEW_PERIOD_S:
+            self._last_step_time = time.monotonic()
+            self.step.value = (int(self.step.value) + 1) % len(p.q)
+        k = int(self.step.value)
+        self.ghost.update_cfg(p.q[k])
+        self.ghost_bar.points = p.hands[k][None]
+        self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
+        c = self.scene.zmp_desired
+        head = "feasible" if p.feasible else "**NOT feasible**: " + self.sup.failure_text()
+        forces = ", ".join(f"{c.name.split('/')[0]} {g:.1f} N" for c, g in zip(self.candidates, p.gamma[k]) if g > ACTIVE_FORCE)
+        self.preview_text.content = (
+            f"Plan `{p.plan_id}`: {head}\n\nStep {k}/{len(p.q) - 1} ({p.status[k]}): "
+            f"ZMP {np.linalg.norm(p.zmp[k] - c):.3f} m, FZMP {np.linalg.norm(p.fzmp[k] - c):.3f} m from the centre; "
+            f"supports: {forces or 'none'}"
+        )
+
+    def _plots(self) -> None:
+        d = self.sup.plot_data()
+        if d.shape[1] < 2:
+            return
+        t, arms = d[0], len(self.sup.arms)
+        self.plot_force.data = (t, *d[1 : 1 + arms])
+        self.plot_tau.data = (t, d[1 + arms], d[2 + arms])
+        self.plot_zmp.data = (t, d[3 + arms], np.full_like(t, self.scene.safe_radius))
