@@ -19,7 +19,7 @@ import viser.uplot
 import yourdfpy
 from viser.extras import ViserUrdf
 
-from app.supervisor import ACTIVE_FORCE, Supervisor, View
+from app.supervisor import ACTIVE_FORCE, Supervisor
 from glovebox import schema
 from planner.scene import Scene
 
