@@ -22,7 +22,7 @@ from scipy.optimize import minimize
 
 from planner.model import load_robot
 from planner.nlp import ContactNLP, Options
-from planner.plan import Planner, evaluate, violations
+from planner.plan import Planner, violations
 from planner.scene import load_scene
 
 
@@ -69,7 +69,7 @@ class Slsqp:
 
 def _check(planner, x, theta, desired, split) -> bool:
     q, gamma, _ = split(x, theta)
-    ev = evaluate(planner.robot, planner.scene, planner.candidates, q, gamma, desired)
+    ev = planner.checker.evaluate(q, gamma, desired)
     return not violations(planner.robot, planner.scene, ev, gamma)
 
 

@@ -9,7 +9,7 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
     subject to
         g(q) = 0                     the hands keep their grasp on the bar
         φ(q) ≥ 0, 0 ≤ t(q) ≤ 1       non-penetration, contact on the link (Eq. 5)
-        γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
+        γ ≥ 0, s ≥ 0,  (s − γᵀφ)/S ≥ 0   relaxed complementarity (Eqs. 5-6), in units of s̃
         r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle
         r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
         θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
@@ -18,6 +18,17 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
 
 with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
+
+The complementarity row is divided by S so that its multiplier is O(w3·S), not
+O(w3): unscaled, the Lagrangian gradient cancels terms of 1e6 and no solver
+reaches a dual tolerance.
+
+A contact mode (one bool per candidate) pins the complementarity through bounds:
+active → φ = 0, inactive → γ = 0. Then γᵀφ ≡ 0, s is fixed at 0 and the
+complementarity row is dropped (its bounds freed). What is left is a smooth NLP
+whose constraints are regular, which SQP solves in a few iterations; the full NLP,
+where γᵀφ ≤ s meets φ ≥ 0 and γ ≥ 0 at γ = φ = 0, violates every constraint
+qualification (it is an MPCC) and SQP's QPs go degenerate on it.
 """
 
 from __future__ import annotations
@@ -36,7 +47,14 @@ from planner.model import Robot
 from planner.scene import Scene
 
 SLACK_SCALE = 1e-3
-CONVEXIFY = "eigen-clip"
+#: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
+#: step with no status), and "regularize" needs ~10x the iterations; qpOASES
+#: handles the indefinite Hessian of the mode-fixed NLP on its working set.
+CONVEXIFY = "none"
+#: SQP stopping tolerances: primal well inside the check's 1e-6 (planner.plan.TOL);
+#: dual relative to gradients of O(w1) = O(1e3)
+TOL_PRIMAL = 1e-9
+TOL_DUAL = 1e-6
 #: largest joint change in one waypoint (rad): a trust region that keeps every
 #: linearisation near its point, and a physical bound between 5 cm waypoints
 STEP_LIMIT = 0.4
@@ -213,7 +231,7 @@ class ContactNLP:
         cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
         geos = contact_rows(kin, candidates, cons)
         phi = ca.vertcat(*[g.phi for g in geos])
-        cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
+        cons.add(slack_s - ca.dot(gamma, phi) / SLACK_SCALE, 0.0, ca.inf, "complementarity s - gamma.phi")
 
         hands = [kin.frame(c.palm).p for c in self.chains]
         center = (hands[0] + hands[1]) / 2
@@ -257,6 +275,8 @@ class ContactNLP:
         self.ubg = np.array(cons.ub, dtype=float)
         self.row_names = cons.names
         self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in candidates])
+        self.complementarity_row = cons.names.index("complementarity s - gamma.phi")
+        self.phi_fun = ca.Function("phi", [x, p], [phi])
         self.g_fun = ca.Function("g", [x, p], [self.g])
         self.f_fun = ca.Function("f", [x, p], [cost])
         self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
@@ -279,10 +299,9 @@ class ContactNLP:
             "qpsol_options": {"printLevel": "none", "error_on_fail": False},
             "hessian_approximation": "exact",
             "convexify_strategy": CONVEXIFY,
-            "convexify_margin": 1e-6,
             "max_iter": self.options.max_iter,
-            "tol_pr": 1e-10,
-            "tol_du": 1e-8,
+            "tol_pr": TOL_PRIMAL,
+            "tol_du": TOL_DUAL,
             "min_step_size": 1e-14,
             "print_header": False,
             "print_iteration": False,
@@ -298,21 +317,26 @@ class ContactNLP:
         """Solve once. Returns x, multipliers, success flag, iterations and time.
 
         `mode` (one bool per candidate) pins the contact state through bounds alone:
-        an active candidate gets φ = 0, an inactive one γ = 0. It makes a smooth NLP
-        whose solution starts the full one; the full NLP is `mode=None`.
+        an active candidate gets φ = 0, an inactive one γ = 0, and s = 0 with the
+        complementarity row freed (γᵀφ ≡ 0 there). The full NLP is `mode=None`.
         """
         lbx, ubx = self.bounds(theta)
-        ubg = self.ubg
+        lbg, ubg = self.lbg, self.ubg
         if mode is not None:
-            ubg = ubg.copy()
+            lbg, ubg = lbg.copy(), ubg.copy()
+            lbg[self.complementarity_row], ubg[self.complementarity_row] = -np.inf, np.inf
+            ubx[self.n + self.nc] = 0.0
             for k, active in enumerate(mode):
                 if active:
                     ubg[self.phi_rows[k]] = 0.0
                 else:
                     ubx[self.n + k] = 0.0
-        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": ubg}
-        args["x0"] = np.zeros(self.n + self.nc + 1) if warm is None else warm["x"]
-        if warm is not None and self.options.solver == "sqp":
+        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        x0 = np.zeros(self.n + self.nc + 1) if warm is None else warm["x"]
+        # inside the box: θ_k may sit a rounding error past a joint limit, and an
+        # SQP step of 1e-8 is below what the QP solvers resolve
+        args["x0"] = np.clip(x0, lbx, ubx)
+        if warm is not None and "lam_x" in warm and self.options.solver == "sqp":
             args["lam_x0"], args["lam_g0"] = warm["lam_x"], warm["lam_g"]
         t0 = time.perf_counter()
         sol = self._solver(**args)

@@ -4,24 +4,28 @@ A waypoint's solution is evaluated again with Pinocchio's own kinematics (not th
 casadi expressions the solver saw) and every constraint is checked there. Any
 failure marks the waypoint "failed" with its reasons, and the next waypoint starts
 from the last solved one: a failed result is never used as a motion.
+
+With `--solver sqp` the answer comes from SQP over contact modes (planner.modes);
+IPOPT on the full NLP is the safety net when that answer does not verify.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from planner import contact, statics, torque
+from planner import contact, modes, statics, torque
 from planner.errors import PlanningError
 from planner.grasp import initial_configuration
 from planner.model import Robot
+from planner.modes import ACTIVE_FORCE
 from planner.nlp import ContactNLP, Options, candidates_for
 from planner.scene import Scene
 
-#: a support carries force, and enters N_S, above this (N)
-ACTIVE_FORCE = 1e-3
+__all__ = ["ACTIVE_FORCE", "Checker", "Planner", "Waypoint", "evaluate", "violations"]
 #: allowed violation of an equality or inequality, in its own unit (m, N·m)
 TOL = 1e-6
 #: complementarity allowed at each candidate, γ·φ (N·m)
@@ -43,75 +47,118 @@ class Waypoint:
     report: dict = field(default_factory=dict)
 
 
-def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> dict:
-    """Everything about one configuration and support-force vector, from Pinocchio."""
-    model = robot.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    pin.computeJointJacobians(model, data, q)
-    z = float(data.oMf[robot.frame_id(scene.arms[0].palm)].translation[2])
-    hands = []
-    for arm in scene.arms:
-        fid = robot.frame_id(arm.palm)
-        hands.append((arm, fid, np.array(data.oMf[fid].translation)))
-    center = (hands[0][2] + hands[1][2]) / 2
-    h_c = [statics.to_numpy(h) for h in statics.hand_wrenches([h[2] for h in hands], center, scene.object_wrench)]
-    on_robot = [(h[2], -w[:3], -w[3:]) for h, w in zip(hands, h_c)]
-    com = robot.com(data, q)
+class Checker:
+    """Eqs. 1-5 and 8 on numbers that come from Pinocchio, as one compiled function.
 
-    rows, supports, J_active = [], [], []
-    tau_s = np.zeros(robot.nq)
-    for k, c in enumerate(candidates):
-        M = data.oMi[c.joint]
-        axis = M.rotation @ np.array([0.0, 0.0, 1.0])
-        geo = contact.geometry(c, M.rotation, M.translation, axis)
-        f = statics.to_numpy(geo.force(c.side, float(gamma[k])))
-        point = statics.to_numpy(geo.axis_point)
-        J6 = pin.getJointJacobian(model, data, c.joint, pin.LOCAL_WORLD_ALIGNED)
-        J = J6[:3] - pin.skew(point - M.translation) @ J6[3:]
-        tau_s += torque.support_torque([J], [f], robot.nq)
-        if gamma[k] > ACTIVE_FORCE:
-            J_active.append(J)
-        supports.append((point, f, np.zeros(3)))
-        a, b = (statics.to_numpy(x) for x in geo.segment)
-        rows.append(
-            {
-                "name": c.name,
-                "arm": c.arm,
-                "link": c.link,
-                "env_point": c.env_point.tolist(),
-                "link_segment": [a.tolist(), b.tolist()],
-                "link_radius": c.radius,
-                "phi": float(geo.phi),
-                "t": float(geo.t),
-                "gamma": float(gamma[k]),
-                "point": statics.to_numpy(geo.surface_point(c.side, c.radius)).tolist(),
-                "force": f.tolist(),
-            }
-        )
-    J_hands = [pin.getFrameJacobian(model, data, h[1], pin.LOCAL_WORLD_ALIGNED) for h in hands]
-    tau_h = torque.object_torque(J_hands, h_c)
-    N_S = torque.support_nullspace(J_active, robot.nq)
-    tau = torque.joint_torques(tau_s, N_S, tau_h)
-    zmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot + supports))
-    fzmp = statics.to_numpy(statics.zmp(com, robot.mass, scene.gravity, on_robot))
-    return {
-        "q": q,
-        "com": com,
-        "object": {"desired": np.array([*desired, z]), "actual": center},
-        "zmp": zmp,
-        "fzmp": fzmp,
-        "hands": [
-            {"arm": h[0].name, "frame": h[0].palm, "point": h[2].tolist(), "force": w[:3].tolist(), "moment": w[3:].tolist()}
-            for h, w in zip(hands, h_c)
-        ],
-        "contacts": rows,
-        "tau": tau,
-        "tau_support": tau_s,
-        "tau_object": tau_h,
-        "nullspace": N_S,
-        "palm_y": [float(h[2][1]) for h in hands],
-    }
+    Inputs are what Pinocchio gives at a configuration: each candidate's joint pose
+    (R, p) and axis, the palm points and the CoM, plus γ. The equations are the
+    shared ones of planner.contact and planner.statics (built once on symbols, so
+    a check costs one call instead of hundreds of small casadi operations); the
+    kinematics are Pinocchio's, not the casadi chain the solver saw. Inputs and
+    outputs are packed in one vector each: casadi's per-argument call overhead
+    would otherwise cost more than the equations.
+    """
+
+    #: per candidate: φ, t, axis point (3), force (3), surface point (3), segment (3 + 3)
+    ROW = 2 + 5 * 3
+
+    def __init__(self, robot: Robot, scene: Scene, candidates: list[contact.Candidate]):
+        self.robot, self.scene, self.candidates = robot, scene, candidates
+        nc = len(candidates)
+        poses = [(ca.SX.sym(f"R{k}", 3, 3), ca.SX.sym(f"p{k}", 3), ca.SX.sym(f"a{k}", 3)) for k in range(nc)]
+        hands = [ca.SX.sym(f"hand{i}", 3) for i in range(len(scene.arms))]
+        com, gamma = ca.SX.sym("com", 3), ca.SX.sym("gamma", nc)
+        center = (hands[0] + hands[1]) / 2
+        h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
+        on_robot = [(h, -w[:3], -w[3:]) for h, w in zip(hands, h_c)]
+        rows, supports = [], []
+        for k, (c, (R, p, axis)) in enumerate(zip(candidates, poses)):
+            geo = contact.geometry(c, R, p, axis)
+            f = geo.force(c.side, gamma[k])
+            supports.append((geo.axis_point, f, ca.DM.zeros(3)))
+            rows.append(ca.vertcat(geo.phi, geo.t, geo.axis_point, f, geo.surface_point(c.side, c.radius), *geo.segment))
+        zmp = statics.zmp(com, robot.mass, scene.gravity, on_robot + supports)
+        fzmp = statics.zmp(com, robot.mass, scene.gravity, on_robot)
+        inputs = [ca.vec(x) for pose in poses for x in pose] + hands + [com, gamma]
+        self.fun = ca.Function("check", [ca.vertcat(*inputs)], [ca.vertcat(*rows, *h_c, zmp, fzmp)])
+
+    def evaluate(self, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> dict:
+        """Everything about one configuration and support-force vector, from Pinocchio."""
+        robot, scene = self.robot, self.scene
+        model = robot.model
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        hands = []
+        for arm in scene.arms:
+            fid = robot.frame_id(arm.palm)
+            hands.append((arm, fid, np.array(data.oMf[fid].translation)))
+        z = float(hands[0][2][2])
+        center = (hands[0][2] + hands[1][2]) / 2
+        com = robot.com(data, q)
+        z_axis = np.array([0.0, 0.0, 1.0])
+        packed = []
+        for c in self.candidates:
+            M = data.oMi[c.joint]
+            packed += [M.rotation.ravel(order="F"), M.translation, M.rotation @ z_axis]
+        packed += [h[2] for h in hands] + [com, gamma]
+        out = np.asarray(self.fun(np.concatenate(packed))).ravel()
+        nc, row = len(self.candidates), self.ROW
+        rows = out[: nc * row].reshape(nc, row)
+        h_c = [out[nc * row + 6 * i : nc * row + 6 * i + 6] for i in range(len(hands))]
+        zmp, fzmp = out[-4:-2], out[-2:]
+
+        contacts, J_active = [], []
+        tau_s = np.zeros(robot.nq)
+        for k, c in enumerate(self.candidates):
+            phi, t, point, f, surface, a, b = rows[k, 0], rows[k, 1], *rows[k, 2:].reshape(5, 3)
+            M = data.oMi[c.joint]
+            J6 = pin.getJointJacobian(model, data, c.joint, pin.LOCAL_WORLD_ALIGNED)
+            J = J6[:3] - pin.skew(point - M.translation) @ J6[3:]
+            tau_s += torque.support_torque([J], [f], robot.nq)
+            if gamma[k] > ACTIVE_FORCE:
+                J_active.append(J)
+            contacts.append(
+                {
+                    "name": c.name,
+                    "arm": c.arm,
+                    "link": c.link,
+                    "env_point": c.env_point.tolist(),
+                    "link_segment": [a.tolist(), b.tolist()],
+                    "link_radius": c.radius,
+                    "phi": float(phi),
+                    "t": float(t),
+                    "gamma": float(gamma[k]),
+                    "point": surface.tolist(),
+                    "force": f.tolist(),
+                }
+            )
+        J_hands = [pin.getFrameJacobian(model, data, h[1], pin.LOCAL_WORLD_ALIGNED) for h in hands]
+        tau_h = torque.object_torque(J_hands, h_c)
+        N_S = torque.support_nullspace(J_active, robot.nq)
+        tau = torque.joint_torques(tau_s, N_S, tau_h)
+        return {
+            "q": q,
+            "com": com,
+            "object": {"desired": np.array([*desired, z]), "actual": center},
+            "zmp": zmp,
+            "fzmp": fzmp,
+            "hands": [
+                {"arm": h[0].name, "frame": h[0].palm, "point": h[2].tolist(), "force": w[:3].tolist(), "moment": w[3:].tolist()}
+                for h, w in zip(hands, h_c)
+            ],
+            "contacts": contacts,
+            "tau": tau,
+            "tau_support": tau_s,
+            "tau_object": tau_h,
+            "nullspace": N_S,
+            "palm_y": [float(h[2][1]) for h in hands],
+        }
+
+
+def evaluate(robot: Robot, scene: Scene, candidates, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> dict:
+    """Checker.evaluate without a prebuilt Checker (builds one: slow, for one-off use)."""
+    return Checker(robot, scene, candidates).evaluate(q, gamma, desired)
 
 
 def violations(robot: Robot, scene: Scene, ev: dict, gamma: np.ndarray) -> list[str]:
@@ -155,6 +202,7 @@ class Planner:
         self.q_start = initial_configuration(robot, scene) if q_start is None else np.asarray(q_start, float)
         self.candidates = candidates_for(robot, scene, self.q_start)
         self.nlp = ContactNLP(robot, scene, self.candidates, options)
+        self.checker = Checker(robot, scene, self.candidates)
         self._fallback = None
 
     def fallback(self) -> ContactNLP:
@@ -172,11 +220,14 @@ class Planner:
             attempts.append(("ipopt", self.fallback()))
         total_ms, iters, reasons = 0.0, 0, []
         for name, problem in attempts:
-            res = problem.solve(theta, desired, warm if name == self.options.solver else None)
+            if name == "sqp":
+                res = modes.solve(problem, theta, desired, warm)
+            else:
+                res = problem.solve(theta, desired, warm if name == self.options.solver else None)
             total_ms += res["seconds"] * 1e3
             iters += res["iterations"]
             q, gamma, slack = problem.split(res["x"], theta)
-            ev = evaluate(self.robot, self.scene, self.candidates, q, gamma, desired)
+            ev = self.checker.evaluate(q, gamma, desired)
             broken = violations(self.robot, self.scene, ev, gamma)
             if res["success"] and not broken:
                 return Waypoint(index, "solved", "", q, desired, gamma, slack, total_ms, iters, name, ev), res

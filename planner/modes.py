@@ -1,0 +1,83 @@
+"""Contact modes: which candidates may carry force, found by SQP on mode-fixed NLPs.
+
+The complementarity of Eq. 5 makes each waypoint's NLP (Eq. 6) combinatorial: a
+candidate either touches (φ = 0, γ ≥ 0) or carries nothing (γ = 0, φ ≥ 0). Fixing
+that choice, a *mode*, leaves a smooth NLP with regular constraints
+(`ContactNLP.solve(mode=...)`), which SQP solves in a few iterations.
+
+A mode's solution also solves the complementarity problem (it is strongly
+stationary) when no candidate at γ = φ = 0 would lower the cost by switching
+branch. With casadi's signs (λ > 0: the upper bound holds):
+- active, unloaded, and λ_φ > 0 on its φ = 0 row: the link wants to leave, so the
+  candidate is released;
+- inactive, touching, and λ_γ > 0 on its γ = 0 bound: force would help, so the
+  candidate is engaged.
+The search starts from the candidates loaded at the last waypoint plus those
+touching now, and follows these switches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.nlp import TOL_DUAL, ContactNLP
+
+#: a support carries force, and enters N_S, above this (N)
+ACTIVE_FORCE = 1e-3
+#: a candidate this close to its edge (m) counts as touching
+TOUCHING = 1e-6
+#: mode-fixed solves per waypoint before giving up to the fallback
+MAX_MODES = 4
+
+Mode = tuple[bool, ...]
+
+
+def first_modes(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
+    """Loaded-or-touching first (contact is kept when it may be needed), then loaded only."""
+    x0 = np.concatenate([np.zeros(nlp.n), gamma_prev / nlp.force_scale, [0.0]])
+    phi = np.asarray(nlp.phi_fun(x0, nlp.params(theta, p_des))).ravel()
+    loaded = gamma_prev > ACTIVE_FORCE
+    return [tuple(bool(b) for b in loaded | (phi < TOUCHING)), tuple(bool(b) for b in loaded)]
+
+
+def switched(nlp: ContactNLP, mode: Mode, res: dict, theta: np.ndarray, p_des: np.ndarray) -> Mode | None:
+    """The mode the multiplier signs ask for, or None when `res` is strongly stationary."""
+    n, nc = nlp.n, nlp.nc
+    gamma = nlp.force_scale * res["x"][n : n + nc]
+    phi = np.asarray(nlp.phi_fun(res["x"], nlp.params(theta, p_des))).ravel()
+    lam_phi = res["lam_g"][nlp.phi_rows]
+    lam_gamma = res["lam_x"][n : n + nc]
+    new = list(mode)
+    for k, active in enumerate(mode):
+        if active and gamma[k] <= ACTIVE_FORCE and lam_phi[k] > TOL_DUAL:
+            new[k] = False
+        elif not active and phi[k] < TOUCHING and lam_gamma[k] > TOL_DUAL:
+            new[k] = True
+    return None if tuple(new) == mode else tuple(new)
+
+
+def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | None) -> dict:
+    """SQP over contact modes, started at the current configuration and the last forces.
+
+    Returns the first strongly stationary mode solution, or the last attempt
+    (success False) when none is found within MAX_MODES solves.
+    """
+    gamma_prev = np.zeros(nlp.nc) if warm is None else nlp.split(warm["x"], theta)[1]
+    start = {"x": np.concatenate([np.zeros(nlp.n), gamma_prev / nlp.force_scale, [0.0]])}
+    queue, tried = first_modes(nlp, theta, p_des, gamma_prev), set()
+    seconds, iterations, res = 0.0, 0, None
+    while queue and len(tried) < MAX_MODES:
+        mode = queue.pop(0)
+        if mode in tried:
+            continue
+        tried.add(mode)
+        res = nlp.solve(theta, p_des, start, mode=mode)
+        seconds += res["seconds"]
+        iterations += max(res["iterations"], 0)
+        if not res["success"]:
+            continue
+        nxt = switched(nlp, mode, res, theta, p_des)
+        if nxt is None:
+            return {**res, "seconds": seconds, "iterations": iterations, "mode": mode}
+        queue.insert(0, nxt)
+    return {**res, "success": False, "seconds": seconds, "iterations": iterations, "mode": None}
