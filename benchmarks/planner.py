@@ -2,8 +2,10 @@
 
     python -m benchmarks.planner [--repeats 5] [--goals 200]
 
-- "planner": `--solver sqp` as shipped (casadi sqpmethod + qpOASES, warm-started,
-  falling back to IPOPT when its answer does not verify);
+- "planner": `--solver sqp` as shipped: casadi sqpmethod + qpOASES over contact
+  modes (planner.modes), warm-started, its answer verified with Pinocchio, falling
+  back to IPOPT when that fails. Its per-waypoint time is the whole of
+  `solve_waypoint` (verification included); "solver" is its casadi calls alone;
 - "ipopt": casadi IPOPT with default options (bound relaxation off);
 - "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
 Success means the answer passes every check of `planner.plan.violations`.
@@ -74,16 +76,17 @@ def _check(planner, x, theta, desired, split) -> bool:
 
 
 def run_path(planner, solve, split, path):
-    times, ok, theta, warm = [], [], planner.q_start.copy(), None
+    times, solver, ok, theta, warm = [], [], [], planner.q_start.copy(), None
     t_plan = time.perf_counter()
     for desired in path:
-        res, seconds = solve(theta, desired, warm)
+        res, seconds, in_solver = solve(theta, desired, warm)
         good = res is not None and _check(planner, res["x"], theta, desired, split)
         times.append(seconds)
+        solver.append(in_solver)
         ok.append(good)
         if good:
             theta, warm = split(res["x"], theta)[0], res
-    return times, ok, time.perf_counter() - t_plan
+    return times, solver, ok, time.perf_counter() - t_plan
 
 
 def main() -> None:
@@ -97,41 +100,54 @@ def main() -> None:
     ipopt = ContactNLP(robot, scene, planner.candidates, Options(solver="ipopt"))
     slsqp = Slsqp(planner.nlp)
 
+    answered_by = []  # the planner's solver per solved waypoint: "sqp", or "ipopt" for the fallback
+
     def s_planner(theta, desired, warm):
         t0 = time.perf_counter()
         wp, res = planner.solve_waypoint(0, theta, desired, warm)
-        return (res if wp.status == "solved" else None), time.perf_counter() - t0
+        if wp.status == "solved":
+            answered_by.append(wp.solver)
+        return (res if wp.status == "solved" else None), time.perf_counter() - t0, wp.solve_ms * 1e-3
 
     def s_ipopt(theta, desired, warm):
         res = ipopt.solve(theta, desired, None)
-        return (res if res["success"] else None), res["seconds"]
+        return (res if res["success"] else None), res["seconds"], res["seconds"]
 
     def s_slsqp(theta, desired, warm):
         res = slsqp.solve(theta, desired, warm)
-        return (res if res["success"] else None), res["seconds"]
+        return (res if res["success"] else None), res["seconds"], res["seconds"]
 
     solvers = {"planner (sqp + fallback)": s_planner, "casadi ipopt": s_ipopt, "scipy slsqp": s_slsqp}
     split = planner.nlp.split
     path = scene.path_xy()
-    rows = {}
+    rows, by_sqp = {}, {}
     for name, solve in solvers.items():
-        per, plans, succ = [], [], []
+        per, in_solver, plans, succ = [], [], [], []
         for _ in range(args.repeats):
-            t, ok, total = run_path(planner, solve, split, path)
+            t, s, ok, total = run_path(planner, solve, split, path)
             per += t
+            in_solver += s
             plans.append(total)
             succ += ok
-        rows[name] = {"per": np.array(per) * 1e3, "plan": np.array(plans) * 1e3, "path_ok": np.mean(succ)}
+        rows[name] = {
+            "per": np.array(per) * 1e3,
+            "solver": np.array(in_solver) * 1e3,
+            "plan": np.array(plans) * 1e3,
+            "path_ok": np.mean(succ),
+        }
 
+    by_sqp["path"] = (answered_by.count("sqp"), len(answered_by))
+    answered_by.clear()
     rng = np.random.default_rng(0)
     start = scene.object_start
     goals = start + np.column_stack([rng.uniform(-0.08, 0.08, args.goals), rng.uniform(0.0, 0.09, args.goals)])
     solved = {name: [] for name in solvers}
     for desired in goals:
         for name, solve in solvers.items():
-            res, _ = solve(planner.q_start, desired, None)
+            res, _, _ = solve(planner.q_start, desired, None)
             solved[name].append(res is not None and _check(planner, res["x"], planner.q_start, desired, split))
     feasible = np.any(np.array(list(solved.values())), axis=0)
+    by_sqp["random goals"] = (answered_by.count("sqp"), len(answered_by))
 
     lines = [
         "## Planner (`python -m benchmarks.planner`)",
@@ -139,20 +155,22 @@ def main() -> None:
         f"Paper path (9 waypoints) x {args.repeats}, then {args.goals} random goals from the start "
         f"(within 8 cm sideways, 0-9 cm forward); {int(feasible.sum())} of them solved by at least one solver.",
         "",
-        "| solver | per waypoint median (ms) | p95 | max | whole plan median (ms) | paper-path success "
-        "| random-goal success (of feasible) |",
-        "|---|---|---|---|---|---|---|",
+        "| solver | per waypoint median (ms) | p95 | max | of which solver, median (ms) | whole plan median (ms) "
+        "| paper-path success | random-goal success (of feasible) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name in solvers:
         r = rows[name]
         rg = np.array(solved[name])[feasible].mean() if feasible.any() else float("nan")
         lines.append(
             f"| {name} | {np.median(r['per']):.2f} | {np.percentile(r['per'], 95):.2f} | {r['per'].max():.2f} | "
-            f"{np.median(r['plan']):.1f} | {100 * r['path_ok']:.0f}% | {100 * rg:.1f}% |"
+            f"{np.median(r['solver']):.2f} | {np.median(r['plan']):.1f} | {100 * r['path_ok']:.0f}% | {100 * rg:.1f}% |"
         )
     base = np.median(rows["planner (sqp + fallback)"]["per"])
     ratios = ", ".join(f"{n} {np.median(rows[n]['per']) / base:.1f}x" for n in solvers)
+    answers = ", ".join(f"{k} {a} of {b}" for k, (a, b) in by_sqp.items())
     lines += ["", "Median ratio to the planner: " + ratios, ""]
+    lines += ["Planner waypoints answered by SQP itself (not the IPOPT fallback): " + answers, ""]
     text = "\n".join(lines)
     print(text)
     out = Path(__file__).resolve().parent.parent / "BENCHMARKS.md"

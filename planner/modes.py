@@ -32,19 +32,20 @@ MAX_MODES = 4
 Mode = tuple[bool, ...]
 
 
-def first_modes(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
-    """Loaded-or-touching first (contact is kept when it may be needed), then loaded only."""
-    x0 = np.concatenate([np.zeros(nlp.n), gamma_prev / nlp.force_scale, [0.0]])
-    phi = np.asarray(nlp.phi_fun(x0, nlp.params(theta, p_des))).ravel()
+def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
+    """Loaded-or-touching first (contact is kept when it may be needed), then loaded only.
+
+    `phi` and `gamma_prev` are φ(θ_k) and the forces of the last solved waypoint.
+    """
     loaded = gamma_prev > ACTIVE_FORCE
     return [tuple(bool(b) for b in loaded | (phi < TOUCHING)), tuple(bool(b) for b in loaded)]
 
 
-def switched(nlp: ContactNLP, mode: Mode, res: dict, theta: np.ndarray, p_des: np.ndarray) -> Mode | None:
+def switched(nlp: ContactNLP, mode: Mode, res: dict) -> Mode | None:
     """The mode the multiplier signs ask for, or None when `res` is strongly stationary."""
     n, nc = nlp.n, nlp.nc
     gamma = nlp.force_scale * res["x"][n : n + nc]
-    phi = np.asarray(nlp.phi_fun(res["x"], nlp.params(theta, p_des))).ravel()
+    phi = res["g"][nlp.phi_rows]
     lam_phi = res["lam_g"][nlp.phi_rows]
     lam_gamma = res["lam_x"][n : n + nc]
     new = list(mode)
@@ -57,14 +58,21 @@ def switched(nlp: ContactNLP, mode: Mode, res: dict, theta: np.ndarray, p_des: n
 
 
 def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | None) -> dict:
-    """SQP over contact modes, started at the current configuration and the last forces.
+    """SQP over contact modes, warm-started from the last solved waypoint.
 
-    Returns the first strongly stationary mode solution, or the last attempt
-    (success False) when none is found within MAX_MODES solves.
+    The start repeats the last step δθ (the path's waypoints are evenly spaced)
+    with the last forces. Returns the first strongly stationary mode solution,
+    or the last attempt (success False) when none is found within MAX_MODES solves.
     """
-    gamma_prev = np.zeros(nlp.nc) if warm is None else nlp.split(warm["x"], theta)[1]
-    start = {"x": np.concatenate([np.zeros(nlp.n), gamma_prev / nlp.force_scale, [0.0]])}
-    queue, tried = first_modes(nlp, theta, p_des, gamma_prev), set()
+    if warm is None:
+        start = {"x": np.zeros(nlp.n + nlp.nc + 1)}
+        phi = np.asarray(nlp.phi_fun(start["x"], nlp.params(theta, p_des))).ravel()
+    else:
+        # the last solution's q is θ_k, so its constraint values hold φ(θ_k)
+        start = {"x": np.concatenate([warm["x"][: nlp.n + nlp.nc], [0.0]])}
+        phi = warm["g"][nlp.phi_rows]
+    gamma_prev = nlp.force_scale * start["x"][nlp.n : nlp.n + nlp.nc]
+    queue, tried = first_modes(phi, gamma_prev), set()
     seconds, iterations, res = 0.0, 0, None
     while queue and len(tried) < MAX_MODES:
         mode = queue.pop(0)
@@ -76,7 +84,7 @@ def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | No
         iterations += max(res["iterations"], 0)
         if not res["success"]:
             continue
-        nxt = switched(nlp, mode, res, theta, p_des)
+        nxt = switched(nlp, mode, res)
         if nxt is None:
             return {**res, "seconds": seconds, "iterations": iterations, "mode": mode}
         queue.insert(0, nxt)

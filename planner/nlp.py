@@ -33,7 +33,10 @@ qualification (it is an MPCC) and SQP's QPs go degenerate on it.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -41,6 +44,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner import contact, statics
+from planner.compiled import compiled
 from planner.errors import ModelError
 from planner.kinematics import Kinematics
 from planner.model import Robot
@@ -69,7 +73,7 @@ class Options:
     solver: str = "sqp"
     balance: str = "none"
     torque_limits: bool = True
-    max_iter: int = 60
+    max_iter: int = 30
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -206,6 +210,21 @@ def grasp_error(kin: Kinematics, chains, length) -> ca.SX:
     return (ca.sumsqr(h2[:2] - h1[:2]) - length**2) / (2 * length)
 
 
+@contextmanager
+def silenced_stdout():
+    """File descriptor 1 to /dev/null: qpOASES prints from C (its licence banner when a
+    solver is built, whatever its printLevel), and would garble the CLI's table."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 class ContactNLP:
     """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
 
@@ -280,6 +299,7 @@ class ContactNLP:
         self.g_fun = ca.Function("g", [x, p], [self.g])
         self.f_fun = ca.Function("f", [x, p], [cost])
         self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
+        self._derivatives = None
         self._solver = self._make_solver(options.solver)
 
     def bounds(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -307,7 +327,16 @@ class ContactNLP:
             "print_iteration": False,
             "print_status": False,
         }
-        return ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+        with silenced_stdout():
+            return self._make_sqp(opts)
+
+    def _make_sqp(self, opts: dict):
+        if self._derivatives is None:
+            plain = ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+            # the derivatives SQP evaluates every iteration, as C (planner.compiled)
+            self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], "waypoint_nlp")
+        hess, jac = self._derivatives
+        return ca.nlpsol("sqp", "sqpmethod", self.nlp, {**opts, "hess_lag": hess, "jac_fg": jac})
 
     def params(self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None) -> np.ndarray:
         w3 = self.scene.weights.slack if w_slack is None else w_slack
@@ -339,7 +368,12 @@ class ContactNLP:
         if warm is not None and "lam_x" in warm and self.options.solver == "sqp":
             args["lam_x0"], args["lam_g0"] = warm["lam_x"], warm["lam_g"]
         t0 = time.perf_counter()
-        sol = self._solver(**args)
+        if self.options.solver == "sqp":
+            # qpOASES reports each infeasible QP on stdout, printLevel "none" or not
+            with silenced_stdout():
+                sol = self._solver(**args)
+        else:
+            sol = self._solver(**args)
         elapsed = time.perf_counter() - t0
         try:
             stats = self._solver.stats()
@@ -347,10 +381,15 @@ class ContactNLP:
             # casadi's sqpmethod can fail to build its own stats after a QP failure
             # ("construction from null"); that is a failed solve, never a crash.
             stats = {"success": False, "return_status": f"no solver stats ({exc})".splitlines()[0]}
+        if not stats.get("success", False) and self.options.solver == "sqp":
+            # casadi's qpOASES interface hot-starts every QP from the last one and,
+            # after a failed QP, keeps failing ("previous QP is not solved"): start afresh
+            self._solver = self._make_solver("sqp")
         return {
             "x": np.asarray(sol["x"]).ravel(),
             "lam_x": np.asarray(sol["lam_x"]).ravel(),
             "lam_g": np.asarray(sol["lam_g"]).ravel(),
+            "g": np.asarray(sol["g"]).ravel(),
             "success": bool(stats.get("success", False)),
             "status": str(stats.get("return_status", "")),
             "iterations": int(stats.get("iter_count", -1)),

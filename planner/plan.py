@@ -81,18 +81,16 @@ class Checker:
         fzmp = statics.zmp(com, robot.mass, scene.gravity, on_robot)
         inputs = [ca.vec(x) for pose in poses for x in pose] + hands + [com, gamma]
         self.fun = ca.Function("check", [ca.vertcat(*inputs)], [ca.vertcat(*rows, *h_c, zmp, fzmp)])
+        self.data = robot.model.createData()
+        self.palms = [(arm, robot.frame_id(arm.palm)) for arm in scene.arms]
 
     def evaluate(self, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> dict:
         """Everything about one configuration and support-force vector, from Pinocchio."""
-        robot, scene = self.robot, self.scene
-        model = robot.model
-        data = model.createData()
+        robot = self.robot
+        model, data = robot.model, self.data
         pin.framesForwardKinematics(model, data, q)
         pin.computeJointJacobians(model, data, q)
-        hands = []
-        for arm in scene.arms:
-            fid = robot.frame_id(arm.palm)
-            hands.append((arm, fid, np.array(data.oMf[fid].translation)))
+        hands = [(arm, fid, np.array(data.oMf[fid].translation)) for arm, fid in self.palms]
         z = float(hands[0][2][2])
         center = (hands[0][2] + hands[1][2]) / 2
         com = robot.com(data, q)
@@ -167,11 +165,12 @@ def violations(robot: Robot, scene: Scene, ev: dict, gamma: np.ndarray) -> list[
     q = ev["q"]
     if not np.all(np.isfinite(q)) or not np.all(np.isfinite(gamma)):
         return ["the solver returned non-finite values"]
+    q_min, q_max, effort = robot.q_min, robot.q_max, robot.effort_limit
     for j, name in enumerate(robot.joint_names):
-        if q[j] < robot.q_min[j] - 1e-9 or q[j] > robot.q_max[j] + 1e-9:
-            out.append(f"joint {name} at {q[j]:.4f} rad is outside [{robot.q_min[j]}, {robot.q_max[j]}]")
-        if abs(ev["tau"][j]) > robot.effort_limit[j] + TOL:
-            out.append(f"torque of {name} {ev['tau'][j]:.2f} N·m exceeds its limit {robot.effort_limit[j]}")
+        if q[j] < q_min[j] - 1e-9 or q[j] > q_max[j] + 1e-9:
+            out.append(f"joint {name} at {q[j]:.4f} rad is outside [{q_min[j]}, {q_max[j]}]")
+        if abs(ev["tau"][j]) > effort[j] + TOL:
+            out.append(f"torque of {name} {ev['tau'][j]:.2f} N·m exceeds its limit {effort[j]}")
     hands = [np.array(h["point"]) for h in ev["hands"]]
     grasp = abs(np.linalg.norm(hands[1][:2] - hands[0][:2]) - scene.object_length)
     if grasp > TOL:
@@ -215,11 +214,11 @@ class Planner:
         """Solve, check, and fall back to IPOPT when the first solver's answer does not hold."""
         if not np.all(np.isfinite(desired)) or desired.shape != (2,):
             raise PlanningError(f"waypoint {index}: the target must be two finite numbers (x, y), got {desired!r}")
-        attempts = [(self.options.solver, self.nlp)]
-        if self.options.solver == "sqp":
-            attempts.append(("ipopt", self.fallback()))
+        attempts = [self.options.solver] + (["ipopt"] if self.options.solver == "sqp" else [])
         total_ms, iters, reasons = 0.0, 0, []
-        for name, problem in attempts:
+        for name in attempts:
+            # the fallback NLP is built on first need: building it costs ~30 SQP solves
+            problem = self.nlp if name == self.options.solver else self.fallback()
             if name == "sqp":
                 res = modes.solve(problem, theta, desired, warm)
             else:

@@ -8,7 +8,8 @@ import pytest
 
 from glovebox.cli import main
 from planner import statics, torque
-from planner.plan import ACTIVE_FORCE
+from planner.nlp import Options
+from planner.plan import ACTIVE_FORCE, Planner
 
 
 def _dist(a, b):
@@ -18,6 +19,18 @@ def _dist(a, b):
 def test_every_waypoint_is_solved(paper_plan):
     assert paper_plan["feasible"]
     assert [w["status"] for w in paper_plan["waypoints"]] == ["solved"] * 9
+
+
+def test_sqp_solves_the_paper_path_without_the_fallback(paper_plan):
+    assert paper_plan["solver"] == "sqp"
+    assert [w["solver"] for w in paper_plan["waypoints"]] == ["sqp"] * 9
+
+
+def test_sqp_and_ipopt_agree_on_the_paper_path(paper_plan, robot, scene):
+    ipopt = Planner(robot, scene, Options(solver="ipopt")).plan()
+    for w, v in zip(paper_plan["waypoints"], ipopt):
+        np.testing.assert_allclose(w["q"], v.q, atol=1e-4)
+        np.testing.assert_allclose([c["gamma"] for c in w["contacts"]], v.gamma, atol=0.05)
 
 
 def test_zmp_recomputed_from_reported_forces_is_in_the_safe_circle(paper_plan, robot):
