@@ -9,7 +9,7 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
     subject to
         g(q) = 0                     the hands keep their grasp on the bar
         φ(q) ≥ 0, 0 ≤ t(q) ≤ 1       non-penetration, contact on the link (Eq. 5)
-        γ ≥ 0, s ≥ 0,  (s − γᵀφ)/S ≥ 0   relaxed complementarity (Eqs. 5-6), in units of s̃
+        γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
         r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle
         r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
         θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
@@ -18,10 +18,6 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
 
 with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
-
-The complementarity row is divided by S so that its multiplier is O(w3·S), not
-O(w3): unscaled, the Lagrangian gradient cancels terms of 1e6 and no solver
-reaches a dual tolerance.
 
 A contact mode (one bool per candidate) pins the complementarity through bounds:
 active → φ = 0, inactive → γ = 0. Then γᵀφ ≡ 0, s is fixed at 0 and the
@@ -38,6 +34,7 @@ import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -210,6 +207,12 @@ def grasp_error(kin: Kinematics, chains, length) -> ca.SX:
     return (ca.sumsqr(h2[:2] - h1[:2]) - length**2) / (2 * length)
 
 
+@cache
+def _devnull() -> int:
+    """One descriptor on /dev/null for the process: opening it per solve costs as much as a QP."""
+    return os.open(os.devnull, os.O_WRONLY)
+
+
 @contextmanager
 def silenced_stdout():
     """File descriptor 1 to /dev/null: qpOASES prints from C (its licence banner when a
@@ -217,8 +220,7 @@ def silenced_stdout():
     sys.stdout.flush()
     saved = os.dup(1)
     try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+        os.dup2(_devnull(), 1)
         yield
     finally:
         os.dup2(saved, 1)
@@ -250,7 +252,7 @@ class ContactNLP:
         cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
         geos = contact_rows(kin, candidates, cons)
         phi = ca.vertcat(*[g.phi for g in geos])
-        cons.add(slack_s - ca.dot(gamma, phi) / SLACK_SCALE, 0.0, ca.inf, "complementarity s - gamma.phi")
+        cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
 
         hands = [kin.frame(c.palm).p for c in self.chains]
         center = (hands[0] + hands[1]) / 2

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -75,9 +76,9 @@ class Scene:
         """The radius the planner keeps the ZMP within: r_s less the margin."""
         return self.safe_radius - self.zmp_margin
 
-    @property
+    @cached_property
     def zmp_desired(self) -> np.ndarray:
-        """p_R^d: the centroid of the support polygon."""
+        """p_R^d: the centroid of the support polygon (computed once: every check reads it)."""
         return polygon_centroid(self.support_polygon)
 
     @property
