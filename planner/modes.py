@@ -60,8 +60,9 @@ def switched(nlp: ContactNLP, mode: Mode, res: dict) -> Mode | None:
 def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | None) -> dict:
     """SQP over contact modes, warm-started from the last solved waypoint.
 
-    The start repeats the last step δθ (the path's waypoints are evenly spaced)
-    with the last forces. Returns the first strongly stationary mode solution,
+    `warm` is that waypoint's result (from ContactNLP.solve), with θ_k its q. The
+    start repeats the last step δθ (the path's waypoints are evenly spaced) with
+    the last forces. Returns the first strongly stationary mode solution,
     or the last attempt (success False) when none is found within MAX_MODES solves.
     """
     if warm is None:
