@@ -19,8 +19,9 @@ import viser.uplot
 import yourdfpy
 from viser.extras import ViserUrdf
 
-from app.supervisor import ACTIVE_FORCE, Supervisor
+from app.supervisor import Supervisor
 from glovebox import schema
+from planner.controller import ACTIVE_FORCE
 from planner.scene import Scene
 
 #: the camera every browser starts with: behind and above the robot, looking into the glovebox

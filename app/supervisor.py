@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from glovebox import schema
-from planner.controller import ACTIVE_FORCE  # noqa: F401  (the app draws supports above the planner's threshold)
 
 #: the live plots keep this many seconds
 HISTORY_S = 30.0

@@ -52,11 +52,16 @@ def hand_jacobians(robot: Robot, scene: Scene, data: pin.Data) -> list[np.ndarra
     return [pin.getFrameJacobian(robot.model, data, robot.frame_id(a.palm), pin.LOCAL_WORLD_ALIGNED) for a in scene.arms]
 
 
-def eq10(robot: Robot, scene: Scene, data: pin.Data, sup: list[Support], gamma: np.ndarray, h_c: list[np.ndarray]):
-    """Eqs. 7-11: (τ, τ_S, τ_h, N_S) with τ = τ_S + N_S τ_h."""
-    tau_s = torque.support_torque([s.jacobian for s in sup], [s.force for s in sup], robot.nq)
+def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray]):
+    """Eqs. 7-11: (τ, τ_S, τ_h, N_S) with τ = τ_S + N_S τ_h.
+
+    `jacobians` and `forces` are each candidate's 3×n point Jacobian and force on
+    the robot; those with γ above ACTIVE_FORCE span N_S. Needs computeJointJacobians
+    and framesForwardKinematics on data.
+    """
+    tau_s = torque.support_torque(jacobians, forces, robot.nq)
     tau_h = torque.object_torque(hand_jacobians(robot, scene, data), h_c)
-    N_S = torque.support_nullspace([s.jacobian for s, g in zip(sup, gamma) if g > ACTIVE_FORCE], robot.nq)
+    N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
     return torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S
 
 
@@ -73,4 +78,5 @@ class Controller:
         pin.computeJointJacobians(model, data, q)
         hands = hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(hands, (hands[0] + hands[1]) / 2, self.scene.object_wrench)
-        return eq10(self.robot, self.scene, data, supports(self.robot, data, self.candidates, gamma), gamma, h_c)[0]
+        sup = supports(self.robot, data, self.candidates, gamma)
+        return eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c)[0]

@@ -18,25 +18,44 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
 
 with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
+
+A contact mode (one bool per candidate) pins the complementarity through bounds:
+active → φ = 0, inactive → γ = 0. Then γᵀφ ≡ 0, s is fixed at 0 and the
+complementarity row is dropped (its bounds freed). What is left is a smooth NLP
+whose constraints are regular, which SQP solves in a few iterations; the full NLP,
+where γᵀφ ≤ s meets φ ≥ 0 and γ ≥ 0 at γ = φ = 0, violates every constraint
+qualification (it is an MPCC) and SQP's QPs go degenerate on it.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import cache
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from planner import contact, statics
+from planner.compiled import compiled
 from planner.errors import ModelError
 from planner.kinematics import Kinematics
 from planner.model import Robot
 from planner.scene import Scene
 
 SLACK_SCALE = 1e-3
-CONVEXIFY = "eigen-clip"
+#: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
+#: step with no status), and "regularize" needs ~10x the iterations; qpOASES
+#: handles the indefinite Hessian of the mode-fixed NLP on its working set.
+CONVEXIFY = "none"
+#: SQP stopping tolerances: primal well inside the check's 1e-6 (planner.plan.TOL);
+#: dual relative to gradients of O(w1) = O(1e3)
+TOL_PRIMAL = 1e-9
+TOL_DUAL = 1e-6
 #: largest joint change in one waypoint (rad): a trust region that keeps every
 #: linearisation near its point, and a physical bound between 5 cm waypoints
 STEP_LIMIT = 0.4
@@ -51,7 +70,7 @@ class Options:
     solver: str = "sqp"
     balance: str = "none"
     torque_limits: bool = True
-    max_iter: int = 60
+    max_iter: int = 30
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -188,6 +207,26 @@ def grasp_error(kin: Kinematics, chains, length) -> ca.SX:
     return (ca.sumsqr(h2[:2] - h1[:2]) - length**2) / (2 * length)
 
 
+@cache
+def _devnull() -> int:
+    """One descriptor on /dev/null for the process: opening it per solve costs as much as a QP."""
+    return os.open(os.devnull, os.O_WRONLY)
+
+
+@contextmanager
+def silenced_stdout():
+    """File descriptor 1 to /dev/null: qpOASES prints from C (its licence banner when a
+    solver is built, whatever its printLevel), and would garble the CLI's table."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(_devnull(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 class ContactNLP:
     """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
 
@@ -257,9 +296,12 @@ class ContactNLP:
         self.ubg = np.array(cons.ub, dtype=float)
         self.row_names = cons.names
         self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in candidates])
+        self.complementarity_row = cons.names.index("complementarity s - gamma.phi")
+        self.phi_fun = ca.Function("phi", [x, p], [phi])
         self.g_fun = ca.Function("g", [x, p], [self.g])
         self.f_fun = ca.Function("f", [x, p], [cost])
         self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
+        self._derivatives = None
         self._solver = self._make_solver(options.solver)
 
     def bounds(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -279,16 +321,24 @@ class ContactNLP:
             "qpsol_options": {"printLevel": "none", "error_on_fail": False},
             "hessian_approximation": "exact",
             "convexify_strategy": CONVEXIFY,
-            "convexify_margin": 1e-6,
             "max_iter": self.options.max_iter,
-            "tol_pr": 1e-10,
-            "tol_du": 1e-8,
+            "tol_pr": TOL_PRIMAL,
+            "tol_du": TOL_DUAL,
             "min_step_size": 1e-14,
             "print_header": False,
             "print_iteration": False,
             "print_status": False,
         }
-        return ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+        with silenced_stdout():
+            return self._make_sqp(opts)
+
+    def _make_sqp(self, opts: dict):
+        if self._derivatives is None:
+            plain = ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+            # the derivatives SQP evaluates every iteration, as C (planner.compiled)
+            self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], "waypoint_nlp")
+        hess, jac = self._derivatives
+        return ca.nlpsol("sqp", "sqpmethod", self.nlp, {**opts, "hess_lag": hess, "jac_fg": jac})
 
     def params(self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None) -> np.ndarray:
         w3 = self.scene.weights.slack if w_slack is None else w_slack
@@ -298,24 +348,34 @@ class ContactNLP:
         """Solve once. Returns x, multipliers, success flag, iterations and time.
 
         `mode` (one bool per candidate) pins the contact state through bounds alone:
-        an active candidate gets φ = 0, an inactive one γ = 0. It makes a smooth NLP
-        whose solution starts the full one; the full NLP is `mode=None`.
+        an active candidate gets φ = 0, an inactive one γ = 0, and s = 0 with the
+        complementarity row freed (γᵀφ ≡ 0 there). The full NLP is `mode=None`.
         """
         lbx, ubx = self.bounds(theta)
-        ubg = self.ubg
+        lbg, ubg = self.lbg, self.ubg
         if mode is not None:
-            ubg = ubg.copy()
+            lbg, ubg = lbg.copy(), ubg.copy()
+            lbg[self.complementarity_row], ubg[self.complementarity_row] = -np.inf, np.inf
+            ubx[self.n + self.nc] = 0.0
             for k, active in enumerate(mode):
                 if active:
                     ubg[self.phi_rows[k]] = 0.0
                 else:
                     ubx[self.n + k] = 0.0
-        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": ubg}
-        args["x0"] = np.zeros(self.n + self.nc + 1) if warm is None else warm["x"]
-        if warm is not None and self.options.solver == "sqp":
+        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        x0 = np.zeros(self.n + self.nc + 1) if warm is None else warm["x"]
+        # inside the box: θ_k may sit a rounding error past a joint limit, and an
+        # SQP step of 1e-8 is below what the QP solvers resolve
+        args["x0"] = np.clip(x0, lbx, ubx)
+        if warm is not None and "lam_x" in warm and self.options.solver == "sqp":
             args["lam_x0"], args["lam_g0"] = warm["lam_x"], warm["lam_g"]
         t0 = time.perf_counter()
-        sol = self._solver(**args)
+        if self.options.solver == "sqp":
+            # qpOASES reports each infeasible QP on stdout, printLevel "none" or not
+            with silenced_stdout():
+                sol = self._solver(**args)
+        else:
+            sol = self._solver(**args)
         elapsed = time.perf_counter() - t0
         try:
             stats = self._solver.stats()
@@ -323,10 +383,15 @@ class ContactNLP:
             # casadi's sqpmethod can fail to build its own stats after a QP failure
             # ("construction from null"); that is a failed solve, never a crash.
             stats = {"success": False, "return_status": f"no solver stats ({exc})".splitlines()[0]}
+        if not stats.get("success", False) and self.options.solver == "sqp":
+            # casadi's qpOASES interface hot-starts every QP from the last one and,
+            # after a failed QP, keeps failing ("previous QP is not solved"): start afresh
+            self._solver = self._make_solver("sqp")
         return {
             "x": np.asarray(sol["x"]).ravel(),
             "lam_x": np.asarray(sol["lam_x"]).ravel(),
             "lam_g": np.asarray(sol["lam_g"]).ravel(),
+            "g": np.asarray(sol["g"]).ravel(),
             "success": bool(stats.get("success", False)),
             "status": str(stats.get("return_status", "")),
             "iterations": int(stats.get("iter_count", -1)),

@@ -1,0 +1,91 @@
+"""Contact modes: which candidates may carry force, found by SQP on mode-fixed NLPs.
+
+The complementarity of Eq. 5 makes each waypoint's NLP (Eq. 6) combinatorial: a
+candidate either touches (φ = 0, γ ≥ 0) or carries nothing (γ = 0, φ ≥ 0). Fixing
+that choice, a *mode*, leaves a smooth NLP with regular constraints
+(`ContactNLP.solve(mode=...)`), which SQP solves in a few iterations.
+
+A mode's solution also solves the complementarity problem (it is strongly
+stationary) when no candidate at γ = φ = 0 would lower the cost by switching
+branch. With casadi's signs (λ > 0: the upper bound holds):
+- active, unloaded, and λ_φ > 0 on its φ = 0 row: the link wants to leave, so the
+  candidate is released;
+- inactive, touching, and λ_γ > 0 on its γ = 0 bound: force would help, so the
+  candidate is engaged.
+The search starts from the candidates loaded at the last waypoint plus those
+touching now, and follows these switches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.controller import ACTIVE_FORCE
+from planner.nlp import TOL_DUAL, ContactNLP
+
+#: a candidate this close to its edge (m) counts as touching
+TOUCHING = 1e-6
+#: mode-fixed solves per waypoint before giving up to the fallback
+MAX_MODES = 4
+
+Mode = tuple[bool, ...]
+
+
+def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
+    """Loaded-or-touching first (contact is kept when it may be needed), then loaded only.
+
+    `phi` and `gamma_prev` are φ(θ_k) and the forces of the last solved waypoint.
+    """
+    loaded = gamma_prev > ACTIVE_FORCE
+    return [tuple(bool(b) for b in loaded | (phi < TOUCHING)), tuple(bool(b) for b in loaded)]
+
+
+def switched(nlp: ContactNLP, mode: Mode, res: dict) -> Mode | None:
+    """The mode the multiplier signs ask for, or None when `res` is strongly stationary."""
+    n, nc = nlp.n, nlp.nc
+    gamma = nlp.force_scale * res["x"][n : n + nc]
+    phi = res["g"][nlp.phi_rows]
+    lam_phi = res["lam_g"][nlp.phi_rows]
+    lam_gamma = res["lam_x"][n : n + nc]
+    new = list(mode)
+    for k, active in enumerate(mode):
+        if active and gamma[k] <= ACTIVE_FORCE and lam_phi[k] > TOL_DUAL:
+            new[k] = False
+        elif not active and phi[k] < TOUCHING and lam_gamma[k] > TOL_DUAL:
+            new[k] = True
+    return None if tuple(new) == mode else tuple(new)
+
+
+def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | None) -> dict:
+    """SQP over contact modes, warm-started from the last solved waypoint.
+
+    `warm` is that waypoint's result (from ContactNLP.solve), with θ_k its q. The
+    start repeats the last step δθ (the path's waypoints are evenly spaced) with
+    the last forces. Returns the first strongly stationary mode solution,
+    or the last attempt (success False) when none is found within MAX_MODES solves.
+    """
+    if warm is None:
+        start = {"x": np.zeros(nlp.n + nlp.nc + 1)}
+        phi = np.asarray(nlp.phi_fun(start["x"], nlp.params(theta, p_des))).ravel()
+    else:
+        # the last solution's q is θ_k, so its constraint values hold φ(θ_k)
+        start = {"x": np.concatenate([warm["x"][: nlp.n + nlp.nc], [0.0]])}
+        phi = warm["g"][nlp.phi_rows]
+    gamma_prev = nlp.force_scale * start["x"][nlp.n : nlp.n + nlp.nc]
+    queue, tried = first_modes(phi, gamma_prev), set()
+    seconds, iterations, res = 0.0, 0, None
+    while queue and len(tried) < MAX_MODES:
+        mode = queue.pop(0)
+        if mode in tried:
+            continue
+        tried.add(mode)
+        res = nlp.solve(theta, p_des, start, mode=mode)
+        seconds += res["seconds"]
+        iterations += max(res["iterations"], 0)
+        if not res["success"]:
+            continue
+        nxt = switched(nlp, mode, res)
+        if nxt is None:
+            return {**res, "seconds": seconds, "iterations": iterations, "mode": mode}
+        queue.insert(0, nxt)
+    return {**res, "success": False, "seconds": seconds, "iterations": iterations, "mode": None}
