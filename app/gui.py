@@ -25,12 +25,14 @@ from planner.controller import ACTIVE_FORCE
 from planner.scene import Scene
 
 #: the camera every browser starts with: behind and above the robot, looking into the glovebox
-CAMERA_POSITION = (0.0, -1.6, 2.4)
-CAMERA_LOOK_AT = (0.0, 0.55, 0.9)
+CAMERA_POSITION = (0.7, -1.1, 2.7)
+CAMERA_LOOK_AT = (0.0, 0.45, 0.55)
 CAMERA_FOV = 0.9  # rad, vertical
 #: support-force arrows: metres per newton
 ARROW_SCALE = 0.005
 TRAIL = 40
+#: the target gizmo's size (m); its plane handle sits at (¼, ¼) of it from the centre
+GIZMO_SCALE = 0.3
 PREVIEW_PERIOD_S = 0.5
 FLOOR_Z = 0.002
 
@@ -83,9 +85,11 @@ class Gui:
     def _scene(self, urdf_path) -> None:
         s, sc = self.server.scene, self.scene
         s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
-        urdf = yourdfpy.URDF.load(str(urdf_path))
+        urdf = yourdfpy.URDF.load(str(urdf_path), build_collision_scene_graph=True, load_collision_meshes=True)
         kw = dict(load_meshes=False, load_collision_meshes=True)
-        self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot", collision_mesh_color_override=(0.75, 0.75, 0.8), **kw)
+        self.robot = ViserUrdf(
+            self.server, urdf, root_node_name="/robot", collision_mesh_color_override=(0.75, 0.75, 0.8, 0.55), **kw
+        )
         self.ghost = ViserUrdf(
             self.server, urdf, root_node_name="/ghost", collision_mesh_color_override=(0.3, 0.55, 1.0, 0.35), **kw
         )
@@ -121,10 +125,10 @@ class Gui:
         # the target gizmo: dragged only in the horizontal plane at the arm height
         start = np.array([*sc.object_start, z])
         self.gizmo = s.add_transform_controls(
-            "/goal", scale=0.3, active_axes=(True, True, False), disable_rotations=True, disable_axes=True, position=start
+            "/goal", scale=GIZMO_SCALE, active_axes=(True, True, False), disable_rotations=True, disable_axes=True, position=start
         )
         self.goal_mark = s.add_icosphere("/goal/mark", radius=0.03, color=GREY)
-        self.gizmo.on_drag_end(self._released)
+        self.gizmo.on_update(self._released)
 
     # -- the panel -----------------------------------------------------------------------
     def _panel(self) -> None:
@@ -193,6 +197,8 @@ class Gui:
         self.sup.take_control(str(event.client.client_id))
 
     def _released(self, event) -> None:
+        if event.phase != "end":  # the goal goes out on release, not on every drag update
+            return
         client = event.client
         xy = np.asarray(self.gizmo.position[:2], float)
         out = self.sup.release_goal(str(client.client_id), xy)
@@ -212,6 +218,7 @@ class Gui:
         plan_id = self.sup.preview.plan_id
         accepted, reason = self.actions.approve(plan_id, f"{self.sup.who}:{client.client_id}")
         if accepted:
+            self.sup.approved(plan_id)
             self._notify(client, "Approved", f"plan {plan_id} is executing", color="green")
         else:
             self._notify(client, "The bridge refused", reason)
@@ -257,7 +264,8 @@ class Gui:
         alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
         lines = [f"## {view.value}", alive]
         if live is not None:
-            lines.append(f"ZMP {live.zmp_distance:.3f} m from the centre (r_s {self.scene.safe_radius})")
+            fzmp = float(np.linalg.norm(live.fzmp - self.scene.zmp_desired))
+            lines.append(f"ZMP {live.zmp_distance:.3f} m, FZMP {fzmp:.3f} m from the centre (r_s {self.scene.safe_radius})")
             if live.fault:
                 lines.append(f"**Last fault:** {live.fault}")
             if live.last_reject:

@@ -22,8 +22,9 @@ import numpy as np
 
 from glovebox import schema
 
-#: the live plots keep this many seconds
+#: the live plots keep this many seconds, one sample every PLOT_PERIOD_S
 HISTORY_S = 30.0
+PLOT_PERIOD_S = 0.05
 
 
 class View(enum.StrEnum):
@@ -116,7 +117,14 @@ class Live:
 
 
 class Supervisor:
-    def __init__(self, joint_names: list[str], contact_arms: list[str], effort_limit: np.ndarray, who: str = "app"):
+    def __init__(
+        self,
+        joint_names: list[str],
+        contact_arms: list[str],
+        effort_limit: np.ndarray,
+        who: str = "app",
+        plot_period: float = PLOT_PERIOD_S,
+    ):
         self.n, self.k = len(joint_names), len(contact_arms)
         self.arms = sorted(set(contact_arms), key=contact_arms.index)
         self.contact_arms = contact_arms
@@ -128,10 +136,12 @@ class Supervisor:
         self.goal: np.ndarray | None = None
         self.planning = False
         self.preview: Preview | None = None
+        self.approved_id = ""  # a preview is approved once; after that it is history
         self.live: Live | None = None
         self.alive = {"planner": False, "bridge": False}
         self.last_status = ""
         self.history: deque = deque()
+        self.plot_period = plot_period
         self._t0 = time.monotonic()
 
     # -- control ---------------------------------------------------------------
@@ -197,9 +207,15 @@ class Supervisor:
                 return False, "the preview is not for the current goal"
             if not p.feasible:
                 return False, f"the preview is not feasible: {p.reason}"
+            if p.plan_id == self.approved_id:
+                return False, f"plan {p.plan_id} was already approved: drag a new target"
             if self.live is not None and self.live.mode not in ("IDLE", "HOLD"):
                 return False, f"the bridge is {self.live.mode}"
             return True, f"approve plan {p.plan_id}"
+
+    def approved(self, plan_id: str) -> None:
+        with self.lock:
+            self.approved_id = plan_id
 
     def reset_check(self, client: str) -> tuple[bool, str]:
         with self.lock:
@@ -238,13 +254,16 @@ class Supervisor:
         norm = float(np.linalg.norm(live.tau))
         with self.lock:
             self.live = live
+            if self.history and t - self.history[-1][0] < self.plot_period:
+                return
             self.history.append((t, *per_arm, norm, norm / use if use > 0 else np.nan, live.zmp_distance))
             while self.history and self.history[0][0] < t - HISTORY_S:
                 self.history.popleft()
 
     def on_alive(self, process: str, alive: bool) -> None:
         with self.lock:
-            self.alive[process] = alive
+            if process in self.alive:
+                self.alive[process] = alive
 
     def on_status(self, st: schema.Status) -> None:
         with self.lock:

@@ -22,7 +22,7 @@ from bridge.safety import Guard, Limits
 from bridge.sim import SimRobot
 from glovebox import schema
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session, prompt_callbacks
+from glovebox.session import Endpoints, open_session, prompt_callbacks, realtime
 from planner.grasp import initial_configuration
 from planner.model import load_robot
 from planner.nlp import candidates_for
@@ -240,6 +240,7 @@ class Bridge:
     # -- the process -----------------------------------------------------------
     def run(self, stop: threading.Event, ready: threading.Event | None = None) -> None:
         prompt_callbacks()
+        realtime("bridge")  # before the session opens, so Zenoh's threads inherit it
         k = self.keys
         with open_session(self.cfg.endpoints) as session:
             enc = schema.encoding

@@ -92,6 +92,16 @@ def _planner(args) -> int:
     return _until_signal(PlannerService(cfg).run)
 
 
+def _app(args) -> int:
+    from app.service import App, AppConfig
+    from glovebox.session import ROUTER
+
+    cfg = AppConfig(
+        endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, scene=args.scene, host=args.host, port=args.port
+    )
+    return _until_signal(App(cfg).run)
+
+
 def _up(args) -> int:
     from glovebox.up import up
 
@@ -149,6 +159,13 @@ def main(argv: list[str] | None = None) -> int:
     _zenoh_args(p)
     _planner_args(p)
     p.set_defaults(run=_planner)
+
+    p = sub.add_parser("app", help="the browser supervisor (viser), a client of the bridge")
+    p.add_argument("--scene", default="paper", help="scene name in assets/scenes, or a .toml path")
+    _zenoh_args(p)
+    p.add_argument("--host", default="127.0.0.1", help="interface to serve the GUI on (default %(default)s; 0.0.0.0 exposes it)")
+    p.add_argument("--port", type=int, default=8080, help="GUI port (default %(default)s); a busy port is an error")
+    p.set_defaults(run=_app)
 
     p = sub.add_parser("up", help="start bridge, planner and GUI on 127.0.0.1; Ctrl-C stops them all")
     _solver_args(p)

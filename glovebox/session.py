@@ -9,6 +9,7 @@ processes as its clients. A deployment over several machines passes --listen /
 from __future__ import annotations
 
 import json
+import os
 import socket
 import sys
 from dataclasses import dataclass, field
@@ -27,6 +28,10 @@ LEASE_MS = 1000
 SWITCH_INTERVAL_S = 2e-4
 
 
+#: SCHED_RR priority of the control path (bridge process, planner's stream thread)
+REALTIME_PRIORITY = 10
+
+
 def prompt_callbacks() -> None:
     """Make Zenoh callbacks prompt in this process.
 
@@ -34,6 +39,21 @@ def prompt_callbacks() -> None:
     interval, 5 ms by default: far over the command stream's 1 ms latency target.
     """
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
+def realtime(who: str) -> bool:
+    """Put the calling thread (and the threads it starts later) on SCHED_RR.
+
+    On a loaded machine (a software-rendered browser on 2 cores) an ordinary thread
+    can wait tens of milliseconds for a core, past the bridge's 20 ms watchdog. Needs
+    CAP_SYS_NICE; without it this says so once and goes on at normal priority.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(REALTIME_PRIORITY))
+        return True
+    except (PermissionError, OSError, AttributeError) as exc:
+        print(f"{who}: real-time priority unavailable ({exc}); running at normal priority", file=sys.stderr, flush=True)
+        return False
 
 
 class SessionError(GloveboxError):

@@ -70,6 +70,7 @@ def up(args) -> int:
     )
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", args.router]
     planner += _forward(args, ["rate", "segment_time"])
+    app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", args.router, "--port", str(args.port)]
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -79,8 +80,9 @@ def up(args) -> int:
         procs["bridge"] = subprocess.Popen(bridge)
         _wait_listening(args.router, procs["bridge"], READY_S)
         procs["planner"] = subprocess.Popen(planner)
-        print(f"glovebox up: bridge (router {args.router}) and planner running; prefix {args.prefix}", flush=True)
-        print(f"glovebox up: GUI at http://127.0.0.1:{args.port} (the GUI process is not built yet: issue 4)", flush=True)
+        procs["app"] = subprocess.Popen(app)
+        print(f"glovebox up: bridge (router {args.router}), planner and app running; prefix {args.prefix}", flush=True)
+        print(f"glovebox up: open http://127.0.0.1:{args.port} in a browser", flush=True)
         print("glovebox up: Ctrl-C stops everything", flush=True)
         while not stop.wait(0.1):
             for name, p in procs.items():

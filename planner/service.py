@@ -26,7 +26,7 @@ import zenoh
 
 from glovebox import schema
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session, prompt_callbacks
+from glovebox.session import Endpoints, open_session, prompt_callbacks, realtime
 from planner.controller import Controller, hand_points
 from planner.errors import GloveboxError
 from planner.model import load_robot
@@ -143,6 +143,11 @@ class PlannerService:
             return
         self.state = state
         self.state_seen.set()
+        if state.mode in ("HOLD", "ABORTED", "FAULT") and self.streaming is not None and self.streaming.is_alive():
+            # the bridge rejects everything from here: stop, and say why
+            threading.Thread(
+                target=self.stop_stream, args=(f"the bridge is {state.mode} ({state.fault}): streaming stopped",)
+            ).start()
 
     def on_approved(self, sample: zenoh.Sample) -> None:
         try:
@@ -272,6 +277,9 @@ class PlannerService:
     # -- the process -----------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:
         prompt_callbacks()
+        # the whole process, before the session opens: a normal-priority thread holding the
+        # GIL (a Zenoh callback) would otherwise stall the real-time stream behind it
+        realtime("planner")
         k = self.keys
         with open_session(self.cfg.endpoints) as session:
             enc = schema.encoding

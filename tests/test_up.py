@@ -43,7 +43,7 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s():
             )
             wait_for(lambda: alive.get("planner") and alive.get("bridge"), 60, "planner and bridge liveliness")
             sub.undeclare()
-        assert len(_running(prefix)) == 3  # up, bridge, planner
+        assert len(_running(prefix)) == 4  # up, bridge, planner, app
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=5)

@@ -1,0 +1,144 @@
+"""`glovebox app`: the browser supervisor, a Zenoh client of the bridge.
+
+The Zenoh callbacks only decode and store into the Supervisor; a refresh thread
+draws at REFRESH_HZ; the viser callbacks send through `ZenohActions`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import viser
+import zenoh
+
+from app.gui import Gui
+from app.supervisor import Supervisor
+from glovebox import schema
+from glovebox.schema import Keys, WireError
+from glovebox.session import Endpoints, SessionError, check_free, open_session
+from planner.errors import GloveboxError
+from planner.grasp import initial_configuration
+from planner.model import load_robot
+from planner.nlp import arm_height, candidates_for
+from planner.scene import load_scene
+
+REFRESH_HZ = 25.0
+#: the GUI yields the CPU to the control path (bridge, planner stream)
+GUI_NICENESS = 5
+APPROVE_TIMEOUT_S = 2.0
+
+
+@dataclass(frozen=True)
+class AppConfig:
+    endpoints: Endpoints
+    prefix: str = "glovebox/valkyrie"
+    scene: str = "paper"
+    host: str = "127.0.0.1"
+    port: int = 8080
+
+
+class ZenohActions:
+    """What the GUI sends, over the app's one session."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys):
+        self.session, self.keys = session, keys
+        self.goal_pub = session.declare_publisher(keys.goal, encoding=schema.encoding(schema.Goal))
+        self.abort_pub = session.declare_publisher(
+            keys.abort,
+            encoding=schema.encoding(schema.Abort),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
+
+    def send_goal(self, goal: schema.Goal) -> None:
+        self.goal_pub.put(schema.encode(goal))
+
+    def approve(self, plan_id: str, who: str) -> tuple[bool, str]:
+        req = schema.encode(schema.ApproveRequest(plan_id=plan_id, who=who))
+        for reply in self.session.get(self.keys.approve, payload=req, timeout=APPROVE_TIMEOUT_S):
+            if reply.ok is None:
+                return False, f"the bridge answered with an error: {reply.err.payload.to_string()}"
+            try:
+                ans = schema.decode(schema.ApproveReply, reply.ok.payload.to_bytes())
+            except WireError as exc:
+                return False, f"unreadable answer from the bridge: {exc}"
+            return ans.accepted, ans.reason
+        # no queryable, no consent
+        return False, f"no answer from the bridge within {APPROVE_TIMEOUT_S} s: is it running?"
+
+    def abort(self, who: str, reason: str) -> None:
+        self.abort_pub.put(schema.encode(schema.Abort(stamp_ns=time.time_ns(), who=who, reason=reason)))
+
+    def reset(self, who: str) -> None:
+        self.session.put(self.keys.reset, schema.encode(schema.Reset(stamp_ns=time.time_ns(), who=who)))
+
+
+def start_server(host: str, port: int) -> viser.ViserServer:
+    """A viser server on exactly host:port; viser would silently take the next free port."""
+    check_free(f"tcp/{host}:{port}")
+    server = viser.ViserServer(host=host, port=port, verbose=False)
+    if server.get_port() != port:
+        server.stop()
+        raise SessionError(f"cannot serve the GUI on {host}:{port}: the port is taken; choose another with --port")
+    return server
+
+
+class App:
+    def __init__(self, cfg: AppConfig):
+        self.cfg = cfg
+        self.keys = Keys(cfg.prefix)
+        self.scene = load_scene(cfg.scene)
+        robot = load_robot(self.scene.robot)
+        self.candidates = candidates_for(robot, self.scene, initial_configuration(robot, self.scene))
+        self.robot = robot
+        self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit)
+
+    def _store(self, cls, into):
+        def cb(sample: zenoh.Sample) -> None:
+            try:
+                into(schema.decode(cls, sample.payload.to_bytes()))
+            except (WireError, GloveboxError) as exc:
+                print(f"app: ignored a {cls.SCHEMA}: {exc}", file=sys.stderr, flush=True)
+
+        return cb
+
+    def _alive(self, sample: zenoh.Sample) -> None:
+        self.sup.on_alive(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
+
+    def run(self, stop: threading.Event) -> None:
+        k = self.keys
+        os.nice(GUI_NICENESS)
+        server = start_server(self.cfg.host, self.cfg.port)
+        try:
+            with open_session(self.cfg.endpoints) as session:
+                gui = Gui(
+                    server,
+                    self.scene,
+                    self.robot.urdf,
+                    self.candidates,
+                    arm_height(self.robot),
+                    self.sup,
+                    ZenohActions(session, k),
+                )
+                subs = [
+                    session.declare_subscriber(k.state, self._store(schema.State, self.sup.on_state)),
+                    session.declare_subscriber(k.plan, self._store(schema.Plan, self.sup.on_plan)),
+                    session.declare_subscriber(k.status, self._store(schema.Status, self.sup.on_status)),
+                    session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True),
+                ]
+                token = session.liveliness().declare_token(k.alive("app"))
+                print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
+                try:
+                    while not stop.wait(1.0 / REFRESH_HZ):
+                        gui.refresh()
+                finally:
+                    token.undeclare()
+                    for s in subs:
+                        s.undeclare()
+        finally:
+            server.stop()
