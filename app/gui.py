@@ -34,6 +34,8 @@ TRAIL = 40
 #: the target gizmo's size (m); its plane handle sits at (¼, ¼) of it from the centre
 GIZMO_SCALE = 0.3
 PREVIEW_PERIOD_S = 0.5
+#: the plots are redrawn on every PLOT_EVERY-th refresh
+PLOT_EVERY = 5
 FLOOR_Z = 0.002
 
 GREEN, RED, GREY, BLUE = (30, 170, 60), (220, 40, 40), (150, 150, 150), (60, 120, 230)
@@ -69,7 +71,7 @@ class Gui:
         self.server, self.scene, self.sup, self.actions = server, scene, sup, actions
         self.candidates, self.arm_z = list(candidates), arm_z
         self.trails = {"zmp": deque(maxlen=TRAIL), "fzmp": deque(maxlen=TRAIL)}
-        self.step_shown = -1
+        self._refreshes = 0
         self.preview_id = ""
         self._last_step_time = time.monotonic()
         self._lock = threading.Lock()
@@ -84,6 +86,10 @@ class Gui:
     # -- the scene ---------------------------------------------------------------------
     def _scene(self, urdf_path) -> None:
         s, sc = self.server.scene, self.scene
+        # plain lights, no image-based lighting or shadows: a browser without a GPU (a
+        # control-room thin client, CI) then still draws the live state at its rate
+        s.configure_environment_map(None)
+        s.configure_default_lights(enabled=True, cast_shadow=False)
         s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
         urdf = yourdfpy.URDF.load(str(urdf_path), build_collision_scene_graph=True, load_collision_meshes=True)
         kw = dict(load_meshes=False, load_collision_meshes=True)
@@ -255,7 +261,9 @@ class Gui:
             self._panel_state()
             self._live()
             self._preview()
-            self._plots()
+            self._refreshes += 1
+            if self._refreshes % PLOT_EVERY == 0:  # a few hundred points a series: redrawn less often
+                self._plots()
 
     def _panel_state(self) -> None:
         sup = self.sup
@@ -264,6 +272,8 @@ class Gui:
         alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
         lines = [f"## {view.value}", alive]
         if live is not None:
+            age_ms = (time.time_ns() - live.stamp_ns) / 1e6
+            lines.append(f"bridge state {age_ms:.0f} ms old")
             fzmp = float(np.linalg.norm(live.fzmp - self.scene.zmp_desired))
             lines.append(f"ZMP {live.zmp_distance:.3f} m, FZMP {fzmp:.3f} m from the centre (r_s {self.scene.safe_radius})")
             if live.fault:

@@ -6,7 +6,6 @@ draws at REFRESH_HZ; the viser callbacks send through `ZenohActions`.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -27,8 +26,6 @@ from planner.nlp import arm_height, candidates_for
 from planner.scene import load_scene
 
 REFRESH_HZ = 25.0
-#: the GUI yields the CPU to the control path (bridge, planner stream)
-GUI_NICENESS = 5
 APPROVE_TIMEOUT_S = 2.0
 
 
@@ -112,7 +109,6 @@ class App:
 
     def run(self, stop: threading.Event) -> None:
         k = self.keys
-        os.nice(GUI_NICENESS)
         server = start_server(self.cfg.host, self.cfg.port)
         try:
             with open_session(self.cfg.endpoints) as session:

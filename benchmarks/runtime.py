@@ -2,8 +2,8 @@
 
     python -m benchmarks.runtime [--seconds 60] [--cycles 10]
 
-Real bridge and planner processes on 127.0.0.1, and a probe session that stands in
-for the GUI: it decodes every state and command. Side by side in one run:
+Real bridge, planner and app processes on 127.0.0.1, a headless Chromium on the GUI,
+and a probe session that decodes every state and command. Side by side in one run:
 
 - the command stream, at 500 Hz and 1 kHz, with the planner's QoS (express,
   BLOCK, REAL_TIME) and with Zenoh's default QoS. One-way latency is the bridge's
@@ -22,32 +22,61 @@ import argparse
 import signal
 import tempfile
 import time
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
 
 from benchmarks.markdown import write_section
 from glovebox import schema
-from tests.stack import Stack, wait_for
+from tests.stack import Stack, free_port, wait_for
+from tests.test_browser import FLAGS, VIEW, chromium
 
 TARGET = [0.0, 1.02]
 SEGMENTS = 8  # the paper path's
 
 
-def stream(tmp: Path, rate: float, qos: str, seconds: float) -> dict:
+@contextmanager
+def browser_on(port: int):
+    """A headless Chromium showing the GUI for the whole block: the GUI's load on the machine."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
+        page = browser.new_page(viewport=VIEW)
+        wait_for(lambda: _goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+        page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
+        try:
+            yield page
+        finally:
+            browser.close()
+
+
+def _goto(page, url) -> bool:
+    try:
+        page.goto(url, timeout=5_000)
+        return True
+    except Exception:
+        return False
+
+
+def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True) -> dict:
     stats = tmp / f"stats-{qos}-{rate:.0f}.npy"
+    port = free_port()
     stack = Stack(
         tmp,
         segment_time=seconds / SEGMENTS,
         bridge_args=["--stats", str(stats)],
         planner_args=["--rate", str(rate), "--cmd-qos", qos],
+        app_port=port,
     )
     try:
-        plan = stack.goal(1, TARGET)
-        assert plan.feasible and stack.approve(plan.plan_id).accepted
-        stack.wait_mode("EXECUTING")
-        stack.wait_mode("IDLE", timeout=seconds * 2 + 10)
-        end = stack.state
+        with browser_on(port) if browser else nullcontext():
+            plan = stack.goal(1, TARGET)
+            assert plan.feasible and stack.approve(plan.plan_id).accepted
+            stack.wait_mode("EXECUTING")
+            stack.wait_mode("IDLE", timeout=seconds * 2 + 10)
+            end = stack.state
     finally:
         stack.close()
     seq, stamp, recv = np.load(stats).T
@@ -56,7 +85,7 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float) -> dict:
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
         "rate": rate,
-        "qos": qos,
+        "qos": qos if browser else f"{qos}, no browser",
         "n": len(seq),
         "p50": np.median(lat),
         "p99": np.percentile(lat, 99),
@@ -81,9 +110,14 @@ def _cycle_to_hold(stack: Stack, event) -> float:
 
 
 def _abort_stream(stack: Stack) -> None:
-    n = len(stack.statuses)
+    """Abort, and wait until the planner's last word is that it stopped streaming."""
     stack.put(stack.keys.abort, schema.Abort(stamp_ns=time.time_ns(), who="benchmark", reason="end the stream"))
-    wait_for(lambda: any(s.process == "planner" and "aborted" in s.text for s in stack.statuses[n:]), 5, "the planner to stop")
+
+    def stopped() -> bool:
+        said = [s for s in stack.statuses if s.process == "planner"]
+        return bool(said) and said[-1].state == "IDLE"
+
+    wait_for(stopped, 5, "the planner to stop streaming")
 
 
 def _reset(stack: Stack) -> None:
@@ -93,7 +127,14 @@ def _reset(stack: Stack) -> None:
 
 def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
     out = {"abort": [], "planner SIGKILL (liveliness)": [], "planner SIGSTOP (watchdog only)": []}
-    stack = Stack(tmp, segment_time=0.5)
+    port = free_port()
+    stack = Stack(tmp, segment_time=0.5, app_port=port)
+    with browser_on(port):
+        _holds(stack, cycles, out)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def _holds(stack: Stack, cycles: int, out: dict) -> None:
     try:
         for _ in range(cycles):
 
@@ -125,7 +166,6 @@ def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
             wait_for(lambda: stack.alive.get("planner"), 60, "the restarted planner")
     finally:
         stack.close()
-    return {k: np.array(v) for k, v in out.items()}
 
 
 def main() -> None:
@@ -136,12 +176,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         streams = [stream(tmp, rate, qos, args.seconds) for rate in (500.0, 1000.0) for qos in ("realtime", "default")]
+        streams.append(stream(tmp, 1000.0, "realtime", args.seconds, browser=False))
         hold = holds(tmp, args.cycles)
     lines = [
         f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles}`, {time.strftime('%Y-%m-%d')}.",
         "",
-        "Bridge and planner as processes on 127.0.0.1, bridge as router, planner as client; a probe client",
-        "decodes every state and command (the GUI's stand-in until issue 4 lands it).",
+        "Bridge, planner and app as processes on 127.0.0.1 (bridge as router), a headless Chromium showing the",
+        "GUI throughout (software WebGL: it takes most of a core), and a probe client decoding every state and command.",
         "",
         f"Command stream, {args.seconds:g} s of the paper path per row:",
         "",
@@ -169,6 +210,11 @@ def main() -> None:
     kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (watchdog only)"])
     lines += ["", f"Median ratio watchdog-only / liveliness: {stop / kill:.1f}x.", ""]
     fast = next(r for r in streams if r["rate"] == 1000.0 and r["qos"] == "realtime")
+    quiet = streams[-1]
+    lines += [
+        f"1 kHz p99 with the browser / without: {fast['p99'] / quiet['p99']:.2f}x ({fast['p99']:.3f} / {quiet['p99']:.3f} ms).",
+        "",
+    ]
     lines += [
         "Targets: 1 kHz p99 <= 1 ms and nothing lost: "
         + ("met" if fast["p99"] <= 1.0 and fast["lost"] == 0 else f"**not met** (p99 {fast['p99']:.3f} ms, lost {fast['lost']})")

@@ -106,7 +106,9 @@ def config(ep: Endpoints) -> zenoh.Config:
         cfg.insert_json5("scouting/multicast/enabled", "false")
         cfg.insert_json5("scouting/gossip/enabled", "false")
         cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
-        # express + a short data queue: no message stuck behind a batch, none dropped under load
+        # express messages skip batching but still wait in their priority's TX queue; the
+        # defaults (real_time: 1, data: 4 batches) drop `cmd` ticks under load
+        cfg.insert_json5("transport/link/tx/queue/size/real_time", "16")
         cfg.insert_json5("transport/link/tx/queue/size/data", "16")
     if ep.mode not in ("router", "peer", "client"):
         raise SessionError(f"zenoh mode {ep.mode!r} must be router, peer or client")

@@ -289,8 +289,11 @@ class PlannerService:
             )
             qos = {}
             if self.cfg.cmd_qos == "realtime":
-                # express: sent at once, not batched; BLOCK: never dropped; REAL_TIME: ahead of previews and state
-                qos = dict(congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.REAL_TIME, express=True)
+                # express: sent at once, not batched; REAL_TIME: ahead of previews and state. DROP, not
+                # BLOCK: with BLOCK one slow subscriber of `cmd` (a recorder, a probe) stalls the
+                # router's forwarding, and the bridge's watchdog fires; a dropped tick is one the
+                # bridge's seq check and watchdog already handle.
+                qos = dict(congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True)
             self.cmd_pub = session.declare_publisher(k.cmd, encoding=enc(schema.Command), **qos)
             subs = [
                 session.declare_subscriber(k.goal, self.on_goal),

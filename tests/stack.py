@@ -40,7 +40,15 @@ def wait_for(condition, timeout: float, what: str):
 class Stack:
     """A bridge and a planner as child processes, plus a probe client."""
 
-    def __init__(self, tmp: Path, segment_time: float = 0.5, bridge_args=(), planner_args=(), planner: bool = True):
+    def __init__(
+        self,
+        tmp: Path,
+        segment_time: float = 0.5,
+        bridge_args=(),
+        planner_args=(),
+        planner: bool = True,
+        app_port: int | None = None,
+    ):
         self.port = free_port()
         self.router = f"tcp/127.0.0.1:{self.port}"
         self.prefix = f"test/{uuid.uuid4().hex[:8]}"
@@ -69,6 +77,9 @@ class Stack:
             args = ["planner", *common, "--connect", self.router, "--segment-time", str(segment_time), *planner_args]
             self.start("planner", args)
             wait_for(lambda: self.alive.get("planner"), 60, "the planner's liveliness token")
+        if app_port is not None:
+            self.start("app", ["app", *common, "--connect", self.router, "--port", str(app_port)])
+            wait_for(lambda: self.alive.get("app"), 60, "the app's liveliness token")
         wait_for(lambda: self.states, 10, "the bridge's state")
 
     def start(self, name: str, args: list[str]) -> None:

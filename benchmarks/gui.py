@@ -1,0 +1,175 @@
+"""GUI benchmark, in a real headless Chromium against `glovebox up`.
+
+    python -m benchmarks.gui [--drags 10]
+
+- Release → preview: from the browser's own pointerup on the target gizmo to the
+  preview's text appearing in the page, both on the browser's clock. The target
+  alternates between the paper path's end and 1 cm beside it, so each drag plans
+  the paper's 9 waypoints from the start. Side by side: the planner with `--solver
+  sqp` (ours) and `--solver ipopt`.
+- State → browser: how many times a second the live status text changes in the
+  page while a plan executes (the bridge publishes state at 200 Hz; the app draws
+  at 25 Hz).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.markdown import write_section
+from glovebox import schema
+from glovebox.session import Endpoints, open_session
+from planner.model import load_robot
+from planner.nlp import arm_height
+from planner.scene import load_scene
+from tests.stack import REPO, free_port, wait_for
+from tests.test_browser import FLAGS, VIEW, chromium, pixel
+
+WATCH = """() => {
+  window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0;
+  const frame = () => { window.__frames++; requestAnimationFrame(frame); }; requestAnimationFrame(frame);
+  document.addEventListener('pointerup', () => window.__release.push(Date.now()), true);
+  let last = '', lastLive = '';
+  new MutationObserver(() => {
+    const text = document.body.innerText;
+    const m = text.match(/Plan (\\S+): (feasible|NOT feasible)/);
+    if (m && m[1] !== last) { last = m[1]; window.__seen.push(Date.now()); }
+    const z = text.match(/bridge state \\d+ ms old/);
+    if (z && z[0] !== lastLive) { lastLive = z[0]; window.__live.push(Date.now()); }
+  }).observe(document.body, {subtree: true, childList: true, characterData: true});
+}"""
+
+
+def _drag(page, a, b) -> None:
+    page.mouse.move(*a)
+    page.mouse.down()
+    for s in np.linspace(0, 1, 15)[1:]:
+        page.mouse.move(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
+        time.sleep(0.02)
+    page.mouse.up()
+
+
+def run(solver: str, drags: int, tmp: Path) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    scene = load_scene("paper")
+    z, off = arm_height(load_robot(scene.robot)), 0.3 / 4
+    port = free_port()
+    cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(port)]
+    log = open(tmp / f"up-{solver}.log", "w")
+    proc = subprocess.Popen(
+        [*cmd, "--solver", solver, "--prefix", f"bench/{solver}"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT
+    )
+    prefix, router = f"bench/{solver}", cmd[cmd.index("--router") + 1]
+    parts = []
+    stamps = {"goal": [], "plan": []}
+    try:
+        session = wait_for(lambda: _open(router), 60, "the router")
+        keys = schema.Keys(prefix)
+        for name in stamps:
+            session.declare_subscriber(getattr(keys, name), lambda _s, name=name: stamps[name].append(time.time() * 1e3))
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
+            page = browser.new_page(viewport=VIEW)
+            frames = []  # websocket messages from the app's server, by arrival
+            page.on("websocket", lambda ws: ws.on("framereceived", lambda _f: frames.append(time.monotonic())))
+            wait_for(lambda: _goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+            page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
+            time.sleep(1.5)
+            page.evaluate(WATCH)
+            end = np.array([*(scene.object_start + scene.path_displacement), z])
+            targets = [end + [0.01 * (k % 2), 0.0, 0.0] for k in range(drags + 1)]
+            here = np.array([*scene.object_start, z])
+            latency = []
+            for k, target in enumerate(targets[:drags]):
+                _drag(page, pixel(here + [off, off, 0]), pixel(target + [off, off, 0]))
+                wait_for(lambda k=k: page.evaluate("window.__seen.length") > k, 30, f"preview {k}")
+                release, seen = page.evaluate("[window.__release.at(-1), window.__seen.at(-1)]")
+                latency.append(seen - release)
+                parts.append((stamps["goal"][-1] - release, stamps["plan"][-1] - stamps["goal"][-1], seen - stamps["plan"][-1]))
+                here = target
+                time.sleep(0.3)
+            # execute the last preview and count the live updates the page shows
+            page.get_by_role("button", name="Approve").click()
+            page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+            (n0, f0), t0 = page.evaluate("[window.__live.length, window.__frames]"), time.monotonic()
+            time.sleep(3.0)
+            n1, f1 = page.evaluate("[window.__live.length, window.__frames]")
+            t1 = time.monotonic()
+            live, fps = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
+            ws_hz = sum(t0 <= t <= t1 for t in frames) / (t1 - t0)
+            browser.close()
+        session.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+        log.close()
+    return {
+        "solver": solver,
+        "latency": np.array(latency),
+        "live_hz": live,
+        "ws_hz": ws_hz,
+        "fps": fps,
+        "parts": np.median(np.array(parts), axis=0),
+    }
+
+
+def _open(router):
+    try:
+        return open_session(Endpoints("client", connect=(router,)))
+    except Exception:
+        return None
+
+
+def _goto(page, url) -> bool:
+    try:
+        page.goto(url, timeout=5_000)
+        return True
+    except Exception:
+        return False
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--drags", type=int, default=10)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        rows = [run(solver, args.drags, Path(d)) for solver in ("sqp", "ipopt")]
+    lines = [
+        f"`python -m benchmarks.gui --drags {args.drags}`, {time.strftime('%Y-%m-%d')}. Headless Chromium (software WebGL),",
+        "`glovebox up` with the paper scene; each drag plans the paper's 9 waypoints from the start.",
+        "",
+        "| planner | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
+        "| plan → shown "
+        "| server → browser messages (1/s) | status text updates in the page (1/s) | browser frames (1/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        v = r["latency"]
+        a, b, c = r["parts"]
+        cells = [f"`--solver {r['solver']}`", *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c))]
+        lines.append("| " + " | ".join([*cells, f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}"]) + " |")
+    sqp, ipopt = (np.median(r["latency"]) for r in rows)
+    lines += [
+        "",
+        f"Median ratio ipopt/sqp: {ipopt / sqp:.1f}x. Target: release → preview <= 100 ms: "
+        + ("met" if sqp <= 100 else f"**not met** ({sqp:.0f} ms)")
+        + f"; state → browser >= 20 Hz: {'met' if rows[0]['ws_hz'] >= 20 else '**not met**'} on the wire "
+        + f"({rows[0]['ws_hz']:.0f}/s), {'met' if rows[0]['live_hz'] >= 20 else '**not met**'} on screen "
+        + f"({rows[0]['live_hz']:.1f}/s: the page draws {rows[0]['fps']:.0f} frames/s with software WebGL).",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    write_section("GUI (`python -m benchmarks.gui`)", text)
+
+
+if __name__ == "__main__":
+    main()
