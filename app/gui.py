@@ -66,7 +66,15 @@ def _floor(xy) -> np.ndarray:
 
 class Gui:
     def __init__(
-        self, server: viser.ViserServer, scene: Scene, urdf_path, candidates, arm_z: float, sup: Supervisor, actions: Actions
+        self,
+        server: viser.ViserServer,
+        scene: Scene,
+        urdf_path,
+        candidates,
+        arm_z: float,
+        sup: Supervisor,
+        actions: Actions,
+        controls: bool = True,
     ):
         self.server, self.scene, self.sup, self.actions = server, scene, sup, actions
         self.candidates, self.arm_z = list(candidates), arm_z
@@ -80,6 +88,9 @@ class Gui:
         cam.position, cam.look_at, cam.fov = CAMERA_POSITION, CAMERA_LOOK_AT, CAMERA_FOV
         self._scene(urdf_path)
         self._panel()
+        if not controls:  # replay: nothing to command, so nothing to press or drag
+            for handle in (self.take, self.approve, self.abort, self.estop, self.reset, self.control, self.gizmo):
+                handle.visible = False
         server.on_client_connect(self._connected)
         server.on_client_disconnect(lambda c: sup.disconnected(str(c.client_id)))
 

@@ -64,6 +64,7 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
     z, off = arm_height(load_robot(scene.robot)), 0.3 / 4
     port = free_port()
     cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(port)]
+    cmd += ["--recordings", str(tmp)]
     log = open(tmp / f"up-{solver}.log", "w")
     proc = subprocess.Popen(
         [*cmd, "--solver", solver, "--prefix", f"bench/{solver}"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT

@@ -165,23 +165,24 @@ class Bridge:
 
     def on_approve(self, query: zenoh.Query) -> None:
         with query:
-            plan_id = ""
+            plan_id, who = "", ""
             try:
                 req = schema.decode(schema.ApproveRequest, query.payload.to_bytes() if query.payload else b"")
-                plan_id = req.plan_id
+                plan_id, who = req.plan_id, req.who
                 with self.robot_lock:
                     q = self.backend.measure().q
                 ok, reason = self.guard.approve(req.plan_id, q, time.time_ns())
             except WireError as exc:
-                req, ok, reason = None, False, f"approve: {exc}"
+                ok, reason = False, f"approve: {exc}"
             reply = schema.ApproveReply(plan_id=plan_id, accepted=ok, reason=reason)
             query.reply(self.keys.approve, schema.encode(reply), encoding=schema.encoding(schema.ApproveReply))
+        decision = schema.Approval(plan_id=plan_id, who=who, stamp_ns=time.time_ns(), accepted=ok, reason=reason)
+        self.approved_pub.put(schema.encode(decision))
         if ok:
-            self.approved_pub.put(schema.encode(schema.Approval(plan_id=plan_id, who=req.who, stamp_ns=time.time_ns())))
-            self.status(f"plan {plan_id} approved by {req.who or 'an unnamed sender'}")
+            self.status(f"plan {plan_id} approved by {who or 'an unnamed sender'}")
             self.events.set()
         else:
-            self.log(f"refused approval of {plan_id or '?'}: {reason}")
+            self.log(f"refused approval of {plan_id or '?'} for {who or 'an unnamed sender'}: {reason}")
 
     def on_alive(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE and str(sample.key_expr) == self.keys.alive("planner"):

@@ -102,6 +102,31 @@ def _app(args) -> int:
     return _until_signal(App(cfg).run)
 
 
+def _record(args) -> int:
+    from glovebox.record import RecordConfig, Recorder
+    from glovebox.session import ROUTER
+
+    cfg = RecordConfig(endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, out=Path(args.out))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    Recorder(cfg).run(stop)
+    return 0
+
+
+def _replay(args) -> int:
+    from app.replay import replay
+
+    return _until_signal(lambda stop: replay(Path(args.file), args.host, args.port, stop))
+
+
+def _report(args) -> int:
+    from glovebox.session_report import report
+
+    print(report(Path(args.file), Path(args.out)))
+    return 0
+
+
 def _up(args) -> int:
     from glovebox.up import up
 
@@ -167,6 +192,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=int, default=8080, help="GUI port (default %(default)s); a busy port is an error")
     p.set_defaults(run=_app)
 
+    p = sub.add_parser("record", help="record every message under the prefix into recordings/*.mcap")
+    _zenoh_args(p)
+    p.add_argument("--out", default="recordings", help="directory for the MCAP files (default %(default)s)")
+    p.set_defaults(run=_record)
+
+    p = sub.add_parser("replay", help="open the GUI on a recording: no robot, no planner, no commands")
+    p.add_argument("file", help="an MCAP file written by glovebox record")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8080)
+    p.set_defaults(run=_replay)
+
+    p = sub.add_parser("report", help="the paper's figures and a summary of an executed motion, from a recording")
+    p.add_argument("file", help="an MCAP file written by glovebox record")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(run=_report)
+
     p = sub.add_parser("up", help="start bridge, planner and GUI on 127.0.0.1; Ctrl-C stops them all")
     _solver_args(p)
     _bridge_args(p)
@@ -174,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
     p.add_argument("--router", default="tcp/127.0.0.1:7447", help="the bridge's router endpoint (default %(default)s)")
     p.add_argument("--port", type=int, default=8080, help="GUI port on 127.0.0.1 (default %(default)s)")
+    p.add_argument("--no-record", action="store_true", help="do not record the session")
+    p.add_argument("--recordings", default="recordings", help="directory for the session's MCAP file (default %(default)s)")
     p.set_defaults(run=_up)
 
     args = parser.parse_args(argv)

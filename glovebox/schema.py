@@ -97,12 +97,15 @@ class ApproveReply(Message):
 
 
 class Approval(Message):
-    """key `approved`: the bridge announces an accepted plan; the planner then streams it."""
+    """key `approved`: the bridge's every approval decision, for the record; the planner
+    streams a plan when its approval is `accepted`."""
 
     SCHEMA = "glovebox.Approval"
     plan_id: str
-    who: str
+    who: str  # who asked: for the GUI, "app:<browser>", the browser holding control
     stamp_ns: int
+    accepted: bool
+    reason: str
 
 
 class Abort(Message):

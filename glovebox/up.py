@@ -79,8 +79,12 @@ def up(args) -> int:
     try:
         procs["bridge"] = subprocess.Popen(bridge)
         _wait_listening(args.router, procs["bridge"], READY_S)
+        if not args.no_record:  # before the others, so it misses nothing they say
+            record = [*base, "record", "--prefix", args.prefix, "--connect", args.router, "--out", args.recordings]
+            procs["recorder"] = subprocess.Popen(record)
         procs["planner"] = subprocess.Popen(planner)
         procs["app"] = subprocess.Popen(app)
+
         print(f"glovebox up: bridge (router {args.router}), planner and app running; prefix {args.prefix}", flush=True)
         print(f"glovebox up: open http://127.0.0.1:{args.port} in a browser", flush=True)
         print("glovebox up: Ctrl-C stops everything", flush=True)

@@ -155,6 +155,8 @@ class PlannerService:
         except WireError as exc:
             self.status(self.mode, f"ignored approval: {exc}")
             return
+        if not msg.accepted:
+            return
         latest = self.latest
         if latest is None or latest[0].plan_id != msg.plan_id or not latest[0].feasible:
             self.status(self.mode, f"approval of {msg.plan_id} is not for the latest feasible preview; not streaming")

@@ -67,6 +67,7 @@ def up(tmp_path):
     router, port, prefix = f"tcp/127.0.0.1:{free_port()}", free_port(), f"test/{uuid.uuid4().hex[:8]}"
     log = open(tmp_path / "up.log", "w")
     cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", router, "--port", str(port), "--prefix", prefix]
+    cmd += ["--recordings", str(tmp_path)]
     proc = subprocess.Popen([*cmd, "--segment-time", "3.0"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
     try:
         yield router, port, prefix, tmp_path / "up.log"

@@ -30,10 +30,10 @@ def _up(*args):
     return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def test_up_starts_everything_and_sigterm_stops_it_within_2_s():
+def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
     port, prefix = free_port(), f"test/{uuid.uuid4().hex[:8]}"
     router = f"tcp/127.0.0.1:{port}"
-    proc = _up("--router", router, "--port", str(free_port()), "--prefix", prefix)
+    proc = _up("--router", router, "--port", str(free_port()), "--prefix", prefix, "--recordings", str(tmp_path))
     alive = {}
     try:
         session = wait_for(lambda: _try_open(router), 60, "the router of glovebox up")
@@ -43,7 +43,7 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s():
             )
             wait_for(lambda: alive.get("planner") and alive.get("bridge"), 60, "planner and bridge liveliness")
             sub.undeclare()
-        assert len(_running(prefix)) == 4  # up, bridge, planner, app
+        assert len(_running(prefix)) == 5  # up, bridge, recorder, planner, app
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=5)

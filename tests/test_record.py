@@ -1,0 +1,149 @@
+"""Recording a real run over Zenoh, reading it back, replaying and reporting it."""
+
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from app.replay import Refuse, Timeline, replay
+from glovebox import recording, schema
+from glovebox.session_report import report
+from tests.stack import Stack, free_port, wait_for
+
+TARGET = [0.0, 1.02]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """goal → preview → approve → execution → abort → reset, recorded by `glovebox record`."""
+    tmp = tmp_path_factory.mktemp("record")
+    stack = Stack(tmp, segment_time=0.4)
+    try:
+        stack.start("recorder", ["record", "--prefix", stack.prefix, "--connect", stack.router, "--out", str(tmp / "rec")])
+        wait_for(lambda: stack.alive.get("recorder"), 30, "the recorder")
+        plan = stack.goal(7, TARGET)
+        assert stack.approve(plan.plan_id).accepted
+        stack.wait_mode("EXECUTING")
+        time.sleep(1.0)
+        stack.put(stack.keys.abort, schema.Abort(stamp_ns=time.time_ns(), who="test", reason="recorded abort"))
+        stack.wait_mode("ABORTED")
+        stack.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="test"))
+        stack.wait_mode("IDLE")
+        time.sleep(0.3)
+        stack.kill("recorder", signal.SIGTERM)
+        (path,) = (tmp / "rec").glob("*.mcap")
+        yield path, plan, stack.states[:]
+    finally:
+        stack.close()
+
+
+def test_every_message_is_there_in_order_and_intact(recorded):
+    path, plan, states = recorded
+    records = list(recording.read(path))
+    topics = [r.topic for r in records]
+    first = {t: topics.index(t) for t in ("goal", "plan", "approved", "cmd", "abort", "reset")}
+    assert first["goal"] < first["plan"] < first["approved"] < first["cmd"] < first["abort"] < first["reset"]
+    assert [r.log_ns for r in records] == sorted(r.log_ns for r in records)
+    (got,) = [r.message for r in records if r.topic == "plan"]
+    assert got == plan  # every field, the byte arrays included
+    (approval,) = [r.message for r in records if r.topic == "approved"]
+    assert approval.accepted and approval.plan_id == plan.plan_id and approval.who == "test"
+    (abort,) = [r.message for r in records if r.topic == "abort"]
+    assert abort.who == "test" and abort.reason == "recorded abort"
+    cmds = [r.message for r in records if r.topic == "cmd"]
+    assert [c.seq for c in cmds] == list(range(len(cmds))) and len(cmds) > 100
+    modes = [r.message.mode for r in records if r.topic == "state"]
+    assert "EXECUTING" in modes and modes.index("EXECUTING") < modes.index("ABORTED") < len(modes) - modes[::-1].index("IDLE")
+    recorded_state = {s.seq: s for s in (r.message for r in records if r.topic == "state")}
+    lo, hi = min(recorded_state), max(recorded_state)
+    seen = [s for s in states if lo <= s.seq <= hi]  # what the probe saw while the recorder ran
+    assert len(seen) > 100 and all(recorded_state.get(s.seq) == s for s in seen)
+    faults = [r.message.fault for r in records if r.topic == "faults"]
+    assert any("aborted by test" in f for f in faults)
+    alive = {(r.message.process, r.message.alive) for r in records if r.topic == "alive"}
+    assert ("bridge", True) in alive and ("planner", True) in alive
+
+
+def test_foxglove_can_read_it_json_with_json_schemas(recorded):
+    path, *_ = recorded
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert {c.message_encoding for c in summary.channels.values()} == {"json"}
+    assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
+    topics = {c.topic for c in summary.channels.values()}
+    assert {"/goal", "/plan", "/approved", "/abort", "/reset", "/cmd", "/state", "/status", "/alive", "/faults"} <= topics
+
+
+def test_replay_shows_the_recorded_states(recorded, planner):
+    path, _, _ = recorded
+    records = list(recording.read(path))
+    tl = Timeline(records, planner.robot, planner.candidates)
+    states = [r for r in tl.records if r.topic == "state"]
+    for r in (states[5], states[len(states) // 2], states[-1], states[3]):  # forward, then back
+        tl.seek((r.log_ns - tl.t0) / 1e9)
+        np.testing.assert_array_equal(tl.sup.live.q, schema.unpack(r.message.q, 8))
+        assert tl.sup.live.mode == r.message.mode
+    tl.seek(tl.duration)
+    assert any("approved for test" in e for e in tl.events) and any("abort by test" in e for e in tl.events)
+
+
+def test_replay_cannot_command(recorded, monkeypatch):
+    import zenoh
+
+    path, _, _ = recorded
+
+    def no(*a, **k):
+        raise AssertionError("replay opened a Zenoh session")
+
+    monkeypatch.setattr(zenoh, "open", no)
+    stop, ready, errors = threading.Event(), threading.Event(), []
+
+    def run():
+        try:
+            replay(path, "127.0.0.1", free_port(), stop, ready)
+        except Exception as exc:
+            errors.append(exc)
+            ready.set()
+
+    t = threading.Thread(target=run)
+    t.start()
+    assert ready.wait(60)
+    time.sleep(0.5)
+    stop.set()
+    t.join(10)
+    assert errors == []
+    assert Refuse().approve("p", "x") == (False, "replay: nothing can be approved")
+
+
+def test_report_summarises_the_motion(recorded, tmp_path):
+    path, plan, _ = recorded
+    text = report(path, tmp_path)
+    assert f"Motion of plan {plan.plan_id}, approved by test" in text
+    import json
+
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["ended_in"] == "ABORTED" and 0 < s["end_phase"] < len(plan.waypoints) - 1
+    assert s["aborts"] == [{"who": "test", "reason": "recorded abort"}]
+    assert s["zmp_margin_min_m"] >= 0 and s["peak_support_force_n"] > 0
+    for name in ("configurations.png", "zmp.png", "forces.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_a_recorder_killed_by_sigkill_leaves_a_readable_file(tmp_path):
+    stack = Stack(tmp_path, segment_time=0.4)
+    try:
+        stack.start("recorder", ["record", "--prefix", stack.prefix, "--connect", stack.router, "--out", str(tmp_path / "rec")])
+        wait_for(lambda: stack.alive.get("recorder"), 30, "the recorder")
+        time.sleep(2.5)
+        seq_then = stack.state.seq
+        time.sleep(1.2)  # more than one flush period
+        stack.kill("recorder", signal.SIGKILL)
+    finally:
+        stack.close()
+    (path,) = (tmp_path / "rec").glob("*.mcap")
+    seqs = [r.message.seq for r in recording.read(path) if r.topic == "state"]
+    assert seqs and max(seqs) >= seq_then  # at most the last second is lost
+    assert seqs == sorted(seqs)
