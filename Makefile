@@ -21,6 +21,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.planner
 	$(BIN)/python -m benchmarks.runtime
+	$(BIN)/python -m benchmarks.gui
+	$(BIN)/python -m benchmarks.record
 
 clean:
 	rm -rf $(VENV) out

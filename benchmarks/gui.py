@@ -26,12 +26,11 @@ import numpy as np
 
 from benchmarks.markdown import write_section
 from glovebox import schema
-from glovebox.session import Endpoints, open_session
 from planner.model import load_robot
 from planner.nlp import arm_height
 from planner.scene import load_scene
-from tests.stack import REPO, free_port, wait_for
-from tests.test_browser import FLAGS, VIEW, chromium, pixel
+from tests.stack import REPO, free_port, goto, try_open, wait_for
+from tests.test_browser import FLAGS, VIEW, chromium, drag, pixel
 
 WATCH = """() => {
   window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0;
@@ -46,15 +45,6 @@ WATCH = """() => {
     if (z && z[0] !== lastLive) { lastLive = z[0]; window.__live.push(Date.now()); }
   }).observe(document.body, {subtree: true, childList: true, characterData: true});
 }"""
-
-
-def _drag(page, a, b) -> None:
-    page.mouse.move(*a)
-    page.mouse.down()
-    for s in np.linspace(0, 1, 15)[1:]:
-        page.mouse.move(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
-        time.sleep(0.02)
-    page.mouse.up()
 
 
 def run(solver: str, drags: int, tmp: Path) -> dict:
@@ -73,7 +63,7 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
     parts = []
     stamps = {"goal": [], "plan": []}
     try:
-        session = wait_for(lambda: _open(router), 60, "the router")
+        session = wait_for(lambda: try_open(router), 60, "the router")
         keys = schema.Keys(prefix)
         for name in stamps:
             session.declare_subscriber(getattr(keys, name), lambda _s, name=name: stamps[name].append(time.time() * 1e3))
@@ -82,7 +72,7 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
             page = browser.new_page(viewport=VIEW)
             frames = []  # websocket messages from the app's server, by arrival
             page.on("websocket", lambda ws: ws.on("framereceived", lambda _f: frames.append(time.monotonic())))
-            wait_for(lambda: _goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+            wait_for(lambda: goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
             page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
             time.sleep(1.5)
             page.evaluate(WATCH)
@@ -91,7 +81,7 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
             here = np.array([*scene.object_start, z])
             latency = []
             for k, target in enumerate(targets[:drags]):
-                _drag(page, pixel(here + [off, off, 0]), pixel(target + [off, off, 0]))
+                drag(page, pixel(here + [off, off, 0]), pixel(target + [off, off, 0]))
                 wait_for(lambda k=k: page.evaluate("window.__seen.length") > k, 30, f"preview {k}")
                 release, seen = page.evaluate("[window.__release.at(-1), window.__seen.at(-1)]")
                 latency.append(seen - release)
@@ -121,21 +111,6 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
         "fps": fps,
         "parts": np.median(np.array(parts), axis=0),
     }
-
-
-def _open(router):
-    try:
-        return open_session(Endpoints("client", connect=(router,)))
-    except Exception:
-        return None
-
-
-def _goto(page, url) -> bool:
-    try:
-        page.goto(url, timeout=5_000)
-        return True
-    except Exception:
-        return False
 
 
 def main() -> None:

@@ -43,7 +43,7 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
         stack.wait_mode("EXECUTING")
         t0, c0 = time.monotonic(), _cpu_s(stack.procs["recorder"].pid) if record else 0.0
         size0 = sum(f.stat().st_size for f in out.glob("*.mcap")) if record else 0
-        stack.wait_mode("IDLE", timeout=seconds * 2 + 10)
+        end = stack.wait_done(seconds * 2 + 10)
         elapsed = time.monotonic() - t0
         cpu = (_cpu_s(stack.procs["recorder"].pid) - c0) / elapsed if record else 0.0
         time.sleep(1.0)  # the last flush
@@ -52,7 +52,9 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
         stack.close()
     seq, stamp, recv = np.load(stats).T
     lat = (recv - stamp) / 1e6
+    ended = end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}"
     return {
+        "ended": ended,
         "record": record,
         "n": len(seq),
         "p50": np.median(lat),
@@ -73,13 +75,14 @@ def main() -> None:
         f"`python -m benchmarks.record --seconds {args.seconds:g}`, {time.strftime('%Y-%m-%d')}: "
         f"the paper path at 1 kHz, {args.seconds:g} s.",
         "",
-        "| recorder | commands | latency p50 (ms) | p99 (ms) | recorder CPU (share of a core) | MCAP MB per minute |",
-        "|---|---|---|---|---|---|",
+        "| recorder | commands | latency p50 (ms) | p99 (ms) | recorder CPU (share of a core) | MCAP MB per minute | ended |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in (off, on):
         lines.append(
             f"| {'on' if r['record'] else 'off'} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | "
             + (f"{100 * r['cpu']:.0f}% | {r['mb_min']:.1f} |" if r["record"] else "– | – |")
+            + f" {r['ended']} |"
         )
     lines += [
         "",

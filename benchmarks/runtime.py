@@ -29,7 +29,7 @@ import numpy as np
 
 from benchmarks.markdown import write_section
 from glovebox import schema
-from tests.stack import Stack, free_port, wait_for
+from tests.stack import Stack, free_port, goto, wait_for
 from tests.test_browser import FLAGS, VIEW, chromium
 
 TARGET = [0.0, 1.02]
@@ -44,20 +44,12 @@ def browser_on(port: int):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
         page = browser.new_page(viewport=VIEW)
-        wait_for(lambda: _goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+        wait_for(lambda: goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
         page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
         try:
             yield page
         finally:
             browser.close()
-
-
-def _goto(page, url) -> bool:
-    try:
-        page.goto(url, timeout=5_000)
-        return True
-    except Exception:
-        return False
 
 
 def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True) -> dict:
@@ -75,12 +67,11 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
             plan = stack.goal(1, TARGET)
             assert plan.feasible and stack.approve(plan.plan_id).accepted
             stack.wait_mode("EXECUTING")
-            stack.wait_mode("IDLE", timeout=seconds * 2 + 10)
+            stack.wait_done(seconds * 2 + 10)
             end = stack.state
     finally:
         stack.close()
     seq, stamp, recv = np.load(stats).T
-    expected = int(np.ceil(seconds * rate - 1e-9)) + 1
     lat = (recv - stamp) / 1e6
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
@@ -91,8 +82,10 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
         "p99": np.percentile(lat, 99),
         "max": lat.max(),
         "jitter_p99": np.percentile(np.abs(gaps), 99),
-        "lost": expected - len(np.unique(seq)),
+        "lost": int(seq.max()) + 1 - len(np.unique(seq)),  # gaps in what arrived; a hold ends the stream early
         "rejected": end.rejected,
+        "ended": end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}",
+        "gap_max": np.max(np.diff(recv)) / 1e6,
     }
 
 
@@ -186,13 +179,14 @@ def main() -> None:
         "",
         f"Command stream, {args.seconds:g} s of the paper path per row:",
         "",
-        "| rate | cmd QoS | commands | latency p50 (ms) | p99 | max | jitter p99 (ms) | lost | rejected |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| rate | cmd QoS | commands | latency p50 (ms) | p99 | max | jitter p99 (ms) | longest gap (ms) | lost "
+        "| rejected | ended |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in streams:
         lines.append(
             f"| {r['rate']:.0f} Hz | {r['qos']} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | {r['max']:.2f} | "
-            f"{r['jitter_p99']:.3f} | {r['lost']} | {r['rejected']} |"
+            f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['rejected']} | {r['ended']} |"
         )
     for rate in (500.0, 1000.0):
         ours, base = (next(r for r in streams if r["rate"] == rate and r["qos"] == q) for q in ("realtime", "default"))

@@ -107,11 +107,7 @@ def _record(args) -> int:
     from glovebox.session import ROUTER
 
     cfg = RecordConfig(endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, out=Path(args.out))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    Recorder(cfg).run(stop)
-    return 0
+    return _until_signal(Recorder(cfg).run)
 
 
 def _replay(args) -> int:

@@ -8,6 +8,7 @@ processes as its clients. A deployment over several machines passes --listen /
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import socket
@@ -37,8 +38,12 @@ def prompt_callbacks() -> None:
 
     A callback waits for the GIL behind any computing thread for up to the switch
     interval, 5 ms by default: far over the command stream's 1 ms latency target.
+    And a full garbage collection walks every object the process has built (the
+    models, the NLPs): frozen after start-up, they are never walked again.
     """
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    gc.collect()
+    gc.freeze()
 
 
 def realtime(who: str) -> bool:

@@ -37,6 +37,23 @@ def wait_for(condition, timeout: float, what: str):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def try_open(router: str):
+    """A client session on router, or None while it is not up yet."""
+    try:
+        return open_session(Endpoints("client", connect=(router,)))
+    except Exception:
+        return None
+
+
+def goto(page, url: str) -> bool:
+    """Load url in a Playwright page; False while the server is not up yet."""
+    try:
+        page.goto(url, timeout=5_000)
+        return True
+    except Exception:
+        return False
+
+
 class Stack:
     """A bridge and a planner as child processes, plus a probe client."""
 
@@ -141,6 +158,12 @@ class Stack:
 
     def wait_mode(self, mode: str, timeout: float = 10.0) -> schema.State:
         return wait_for(lambda: self.state if self.state.mode == mode else None, timeout, f"bridge mode {mode}")
+
+    def wait_done(self, timeout: float) -> schema.State:
+        """Until the bridge leaves ARMED/EXECUTING: IDLE at the end of the plan, or a hold."""
+        return wait_for(
+            lambda: self.state if self.state.mode not in ("ARMED", "EXECUTING") else None, timeout, "the execution to end"
+        )
 
     def kill(self, name: str, sig=signal.SIGKILL) -> None:
         self.procs[name].send_signal(sig)

@@ -20,9 +20,8 @@ import pytest
 
 from app.gui import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION, GIZMO_SCALE
 from glovebox import schema
-from glovebox.session import Endpoints, open_session
 from planner.nlp import arm_height
-from tests.stack import REPO, free_port, wait_for
+from tests.stack import REPO, free_port, goto, try_open, wait_for
 
 VIEW = {"width": 1400, "height": 900}
 FLAGS = [
@@ -57,6 +56,16 @@ def pixel(p) -> tuple[float, float]:
     return VIEW["width"] / 2 + focal * (d @ r) / (d @ f), VIEW["height"] / 2 - focal * (d @ u) / (d @ f)
 
 
+def drag(page, a, b, steps: int = 25) -> None:
+    """Press at pixel a, move to b in steps the browser sees as a drag, release."""
+    page.mouse.move(*a)
+    page.mouse.down()
+    for s in np.linspace(0, 1, steps)[1:]:
+        page.mouse.move(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
+        time.sleep(0.02)
+    page.mouse.up()
+
+
 def _fzmp(text: str) -> float:
     m = re.search(r"FZMP (\d+\.\d+) m from the centre", text)
     return float(m.group(1)) if m else float("nan")
@@ -84,7 +93,7 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     keys = schema.Keys(prefix)
     states, plans = [], []
-    session = wait_for(lambda: _open(router), 60, "glovebox up's router")
+    session = wait_for(lambda: try_open(router), 60, "glovebox up's router")
     try:
         session.declare_subscriber(keys.state, lambda s: states.append(schema.decode(schema.State, s.payload.to_bytes())))
         session.declare_subscriber(keys.plan, lambda s: plans.append(schema.decode(schema.Plan, s.payload.to_bytes())))
@@ -105,7 +114,7 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
 def _flow(page, port, log, robot, scene, states, plans) -> None:
     """The supervisor's steps 1-6, each checked in the page and on the wire."""
     url = f"http://127.0.0.1:{port}"
-    wait_for(lambda: _reachable(page, url), 60, f"the GUI at {url}\n{log.read_text()}")
+    wait_for(lambda: goto(page, url), 60, f"the GUI at {url}\n{log.read_text()}")
     # 1. the page loads, with both processes alive
     page.get_by_text("planner alive · bridge alive").wait_for(timeout=30_000)
     page.get_by_text("IDLE", exact=True).wait_for(timeout=10_000)
@@ -118,12 +127,7 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     start = np.array([*scene.object_start, z])
     target = start + [0.0, 0.30, 0.0]
     a, b = pixel(start + [off, off, 0.0]), pixel(target + [off, off, 0.0])
-    page.mouse.move(*a)
-    page.mouse.down()
-    for s in np.linspace(0, 1, 25)[1:]:
-        page.mouse.move(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
-        time.sleep(0.02)
-    page.mouse.up()
+    drag(page, a, b)
 
     # 3. a preview is shown, for a goal where the mouse left the gizmo
     wait_for(lambda: plans, 30, "the planner's preview of the dragged goal")
@@ -151,18 +155,3 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     assert "aborted by app:" in states[-1].fault
     assert states[-1].phase < len(plans[-1].waypoints) - 1  # it stopped short of the end
     page.screenshot(path=ARTIFACTS / "4-aborted.png")
-
-
-def _open(router):
-    try:
-        return open_session(Endpoints("client", connect=(router,)))
-    except Exception:
-        return None
-
-
-def _reachable(page, url) -> bool:
-    try:
-        page.goto(url, timeout=5_000)
-        return True
-    except Exception:
-        return False

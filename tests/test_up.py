@@ -10,8 +10,7 @@ import uuid
 from pathlib import Path
 
 from glovebox import schema
-from glovebox.session import Endpoints, open_session
-from tests.stack import REPO, free_port, wait_for
+from tests.stack import REPO, free_port, try_open, wait_for
 
 
 def _running(prefix: str) -> list[int]:
@@ -36,7 +35,7 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
     proc = _up("--router", router, "--port", str(free_port()), "--prefix", prefix, "--recordings", str(tmp_path))
     alive = {}
     try:
-        session = wait_for(lambda: _try_open(router), 60, "the router of glovebox up")
+        session = wait_for(lambda: try_open(router), 60, "the router of glovebox up")
         with session:
             sub = session.liveliness().declare_subscriber(
                 schema.Keys(prefix).alive_all, lambda s: alive.update({str(s.key_expr).rsplit("/", 1)[-1]: True}), history=True
@@ -55,13 +54,6 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
             proc.kill()
         for pid in _running(prefix):
             os.kill(pid, signal.SIGKILL)
-
-
-def _try_open(router):
-    try:
-        return open_session(Endpoints("client", connect=(router,)))
-    except Exception:
-        return None
 
 
 def test_a_busy_port_is_a_clear_error_not_a_silent_move():
