@@ -94,6 +94,7 @@ class App:
         self.candidates = candidates_for(robot, self.scene, initial_configuration(robot, self.scene))
         self.robot = robot
         self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit)
+        self.dirty = threading.Event()
 
     def _store(self, cls, into):
         def cb(sample: zenoh.Sample) -> None:
@@ -103,6 +104,10 @@ class App:
                 print(f"app: ignored a {cls.SCHEMA}: {exc}", file=sys.stderr, flush=True)
 
         return cb
+
+    def _on_plan(self, plan: schema.Plan) -> None:
+        if self.sup.on_plan(plan):
+            self.dirty.set()
 
     def _alive(self, sample: zenoh.Sample) -> None:
         self.sup.on_alive(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
@@ -123,14 +128,17 @@ class App:
                 )
                 subs = [
                     session.declare_subscriber(k.state, self._store(schema.State, self.sup.on_state)),
-                    session.declare_subscriber(k.plan, self._store(schema.Plan, self.sup.on_plan)),
+                    session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)),
                     session.declare_subscriber(k.status, self._store(schema.Status, self.sup.on_status)),
                     session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True),
                 ]
                 token = session.liveliness().declare_token(k.alive("app"))
                 print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
                 try:
-                    while not stop.wait(1.0 / REFRESH_HZ):
+                    while not stop.is_set():
+                        # a new preview is drawn at once; everything else at REFRESH_HZ
+                        self.dirty.wait(1.0 / REFRESH_HZ)
+                        self.dirty.clear()
                         gui.refresh()
                 finally:
                     token.undeclare()

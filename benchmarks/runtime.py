@@ -91,9 +91,17 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
 
 def _cycle_to_hold(stack: Stack, event) -> float:
     """Plan, approve, and once executing fire `event`; ms from it to the bridge's hold stamp."""
-    plan = stack.goal(int(time.time_ns() % 2**31), TARGET)
-    assert plan.feasible, plan.reason
-    assert stack.approve(plan.plan_id).accepted
+    for _attempt in range(3):
+        plan = stack.goal(int(time.time_ns() % 2**31), TARGET)
+        assert plan.feasible, plan.reason
+        reply = stack.approve(plan.plan_id)
+        if reply.accepted:
+            break
+        # e.g. a state from before the reset was planned from: plan again from the latest one
+        print(f"benchmark: approval refused ({reply.reason}); planning again", flush=True)
+        time.sleep(0.5)
+    else:
+        raise AssertionError(f"the bridge refused three plans: {reply.reason}")
     stack.wait_mode("EXECUTING")
     time.sleep(0.2)
     t0 = time.time_ns()

@@ -21,7 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from glovebox import recording, schema
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session
+from glovebox.session import Endpoints, open_session, prompt_callbacks
 
 FLUSH_S = 0.5
 #: compressed chunks are closed at this size, or by the flush timer, whichever comes first
@@ -106,6 +106,7 @@ class Recorder:
         meta = {"prefix": self.cfg.prefix, "host": socket.gethostname(), "started_ns": str(time.time_ns())}
         log = McapLog(path, meta)
         print(f"record: writing {path}", flush=True)
+        prompt_callbacks()  # the Zenoh callbacks must keep up, or the router waits on this link
         try:
             with open_session(self.cfg.endpoints) as session:
                 subs = [

@@ -23,6 +23,8 @@ from planner.errors import GloveboxError
 ROUTER = "tcp/127.0.0.1:7447"
 #: ms; a hung peer is noticed after the lease (Zenoh's default is 10 s)
 LEASE_MS = 1000
+#: µs a full link queue may hold up the sender before a droppable message is dropped
+DROP_WAIT_US = 50
 
 
 #: the GIL switch interval of the service processes (s)
@@ -115,6 +117,10 @@ def config(ep: Endpoints) -> zenoh.Config:
         # defaults (real_time: 1, data: 4 batches) drop `cmd` ticks under load
         cfg.insert_json5("transport/link/tx/queue/size/real_time", "16")
         cfg.insert_json5("transport/link/tx/queue/size/data", "16")
+        # a router waits this long (µs; default 1000) on a full queue before dropping a
+        # message for that link: with a slow subscriber (the recorder under load) those
+        # waits added up to 40 ms stalls of `cmd` to the bridge, and its watchdog fired
+        cfg.insert_json5("transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(DROP_WAIT_US))
     if ep.mode not in ("router", "peer", "client"):
         raise SessionError(f"zenoh mode {ep.mode!r} must be router, peer or client")
     cfg.insert_json5("mode", json.dumps(ep.mode))
