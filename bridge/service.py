@@ -157,7 +157,9 @@ class Bridge:
         try:
             plan = schema.decode(schema.Plan, sample.payload.to_bytes())
             feasible = plan.feasible and all(w.status == "solved" for w in plan.waypoints)
-            path = np.array([schema.unpack(w.q, self.robot.nq, f"plan {plan.plan_id} q") for w in plan.waypoints])
+            # the approved path starts where the robot was when planned: [start_q, waypoint 0, …]
+            start = schema.unpack(plan.start_q, self.robot.nq, f"plan {plan.plan_id} start_q")
+            path = np.array([start, *(schema.unpack(w.q, self.robot.nq, f"plan {plan.plan_id} q") for w in plan.waypoints)])
         except WireError as exc:
             self.log(f"ignored plan: {exc}")
             return

@@ -73,7 +73,7 @@ class Plan(Message):
     reason: str  # why not feasible, in words; "" when feasible
     joint_names: list[str]
     contact_names: list[str]
-    start_q: bytes  # (n,) the measured configuration planned from
+    start_q: bytes  # (n,) the measured configuration planned from: where the approved path starts
     segment_s: float  # execution time per waypoint segment
     waypoints: list[PlanWaypoint]
     plan_ms: float = 0.0
@@ -134,7 +134,7 @@ class Command(Message):
     plan_id: str
     q_des: bytes  # (n,) rad
     tau_ff: bytes  # (n,) N·m
-    phase: float  # waypoint index along the plan, fractional between waypoints
+    phase: float  # position along the path [start_q, waypoint 0, …]: 0 at start_q, k at waypoint k−1
     final: bool = False
 
 

@@ -35,6 +35,8 @@ from planner.plan import Planner, Waypoint
 from planner.scene import load_scene
 
 MAX_RATE_HZ = 1000.0
+#: the first segment (measured start → waypoint 0) takes at least this share of segment_s
+FIRST_SEGMENT_MIN = 0.05
 #: a goal waits this long for the bridge's first state before it is refused (s)
 STATE_WAIT_S = 2.0
 
@@ -56,6 +58,27 @@ class PlannerConfig:
             raise GloveboxError(f"--rate {self.rate_hz} Hz must be in (0, {MAX_RATE_HZ:.0f}]")
         if not self.segment_s > 0:
             raise GloveboxError(f"--segment-time {self.segment_s} s must be > 0")
+
+
+def segment_times(qs: np.ndarray, segment_s: float) -> np.ndarray:
+    """Each segment's duration along the path [start_q, waypoint 0, …]: segment_s per waypoint
+    step, and the first (from the measured start to waypoint 0, usually a tiny move) in
+    proportion to its largest joint step."""
+    steps = np.max(np.abs(np.diff(qs, axis=0)), axis=1)
+    ref = np.max(steps[1:]) if len(steps) > 1 and np.max(steps[1:]) > 0 else max(steps[0], 1e-9)
+    d = np.full(len(steps), segment_s)
+    d[0] = segment_s * float(np.clip(steps[0] / ref, FIRST_SEGMENT_MIN, 1.0))
+    return d
+
+
+def phase_at(t: float, durations: np.ndarray) -> float:
+    """The fractional path index at time t, given each segment's duration."""
+    ends = np.cumsum(durations)
+    k = int(np.searchsorted(ends, t, side="right"))
+    if k >= len(durations):
+        return float(len(durations))
+    start = ends[k] - durations[k]
+    return float(k + (t - start) / durations[k])
 
 
 def interpolate(values: np.ndarray, phase: float) -> np.ndarray:
@@ -118,7 +141,7 @@ class PlannerService:
         self.goal: schema.Goal | None = None
         self.state: schema.State | None = None
         self.state_seen = threading.Event()
-        self.latest: tuple[schema.Plan, list[Waypoint]] | None = None
+        self.latest: tuple[schema.Plan, list[Waypoint], np.ndarray] | None = None
         self.stream_stop = threading.Event()
         self.streaming: threading.Thread | None = None
         self.bridge_alive = False
@@ -193,6 +216,7 @@ class PlannerService:
             self.status("IDLE", f"goal {goal.goal_id} refused: no state from the bridge in {STATE_WAIT_S} s")
             return
         q = schema.unpack(self.state.q, self.robot.nq, "state q")
+        gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
         pin.framesForwardKinematics(self.robot.model, self.data, q)
         hands = hand_points(self.robot, self.scene, self.data)
         start = ((hands[0] + hands[1]) / 2)[:2]
@@ -207,7 +231,7 @@ class PlannerService:
             return
         plan_id = f"{goal.goal_id}-{uuid.uuid4().hex[:8]}"
         msg = preview(plan_id, goal.goal_id, q, waypoints, self.planner, self.cfg, ms)
-        self.latest = (msg, waypoints)
+        self.latest = (msg, waypoints, gamma0)
         self.plan_pub.put(schema.encode(msg))
         if msg.feasible:
             self.status("PREVIEW", f"plan {plan_id}: {len(waypoints)} waypoints, feasible, planned in {ms:.0f} ms")
@@ -231,10 +255,10 @@ class PlannerService:
                 self.status("IDLE", f"goal {goal.goal_id} refused: {exc}")
 
     # -- streaming -----------------------------------------------------------------
-    def start_stream(self, plan: schema.Plan, waypoints: list[Waypoint]) -> None:
+    def start_stream(self, plan: schema.Plan, waypoints: list[Waypoint], gamma0: np.ndarray) -> None:
         self.stop_stream("")
         self.stream_stop = threading.Event()
-        self.streaming = threading.Thread(target=self.stream, args=(plan, waypoints, self.stream_stop), daemon=True)
+        self.streaming = threading.Thread(target=self.stream, args=(plan, waypoints, gamma0, self.stream_stop), daemon=True)
         self.streaming.start()
 
     def stop_stream(self, why: str) -> None:
@@ -246,19 +270,24 @@ class PlannerService:
             if why:
                 self.status("IDLE", why)
 
-    def stream(self, plan: schema.Plan, waypoints: list[Waypoint], stop: threading.Event) -> None:
-        """The command stream: Eq. 10 at every tick, on an absolute schedule."""
-        qs = np.array([w.q for w in waypoints])
-        gammas = np.array([w.gamma for w in waypoints])
-        last = len(waypoints) - 1
+    def stream(self, plan: schema.Plan, waypoints: list[Waypoint], gamma0: np.ndarray, stop: threading.Event) -> None:
+        """The command stream along [start_q, waypoint 0, …]: Eq. 10 at every tick, on an absolute schedule.
+
+        The path starts at the measured configuration the plan was made from, so the
+        first command is where the robot is, whatever waypoint 0's solve moved.
+        """
+        qs = np.array([schema.unpack(plan.start_q, self.robot.nq), *(w.q for w in waypoints)])
+        gammas = np.array([gamma0, *(w.gamma for w in waypoints)])
+        durations = segment_times(qs, self.cfg.segment_s)
+        last = len(qs) - 1
         dt = 1.0 / self.cfg.rate_hz
-        ticks = int(np.ceil(last * self.cfg.segment_s / dt))
+        ticks = int(np.ceil(durations.sum() / dt))
         self.status("EXECUTING", f"streaming plan {plan.plan_id}: {ticks + 1} commands at {self.cfg.rate_hz:.0f} Hz")
         t0 = time.perf_counter()
         for seq in range(ticks + 1):
             if stop.is_set():
                 return
-            phase = min(seq * dt / self.cfg.segment_s, float(last))
+            phase = min(phase_at(seq * dt, durations), float(last))
             q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
             tau = self.controller(q, gamma)
             cmd = schema.Command(

@@ -153,5 +153,5 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
     wait_for(lambda: states[-1].mode == "ABORTED", 5, "the bridge to hold")
     assert "aborted by app:" in states[-1].fault
-    assert states[-1].phase < len(plans[-1].waypoints) - 1  # it stopped short of the end
+    assert states[-1].phase < len(plans[-1].waypoints)  # it stopped short of the last waypoint
     page.screenshot(path=ARTIFACTS / "4-aborted.png")

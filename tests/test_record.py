@@ -125,7 +125,7 @@ def test_report_summarises_the_motion(recorded, tmp_path):
     import json
 
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["ended_in"] == "ABORTED" and 0 < s["end_phase"] < len(plan.waypoints) - 1
+    assert s["ended_in"] == "ABORTED" and 0 < s["end_phase"] < len(plan.waypoints)
     assert s["aborts"] == [{"who": "test", "reason": "recorded abort"}]
     assert s["zmp_margin_min_m"] >= 0 and s["peak_support_force_n"] > 0
     for name in ("configurations.png", "zmp.png", "forces.png"):

@@ -76,6 +76,13 @@ def test_abort_mid_motion_holds_and_latches_until_reset(stack):
     assert stack.state.mode == "ABORTED"
     stack.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="test"))
     stack.wait_mode("IDLE", timeout=2)
+    # from where it stopped (mid-path, leaning on the rims), a new plan runs to its end
+    again = stack.goal(3, TARGET)
+    rejected = stack.state.rejected
+    assert again.feasible and stack.approve(again.plan_id).accepted, again.reason
+    stack.wait_mode("EXECUTING")
+    end = stack.wait_done(15)
+    assert end.mode == "IDLE" and end.rejected == rejected, (end.mode, end.fault, end.last_reject)
 
 
 def test_planner_killed_mid_motion_makes_the_bridge_hold(stack):
