@@ -32,7 +32,13 @@ def _cpu_s(pid: int) -> float:
 
 def run(tmp: Path, seconds: float, record: bool) -> dict:
     stats = tmp / f"stats-{record}.npy"
-    stack = Stack(tmp, segment_time=seconds / SEGMENTS, bridge_args=["--stats", str(stats)], planner_args=["--rate", "1000"])
+    stack = Stack(
+        tmp,
+        segment_time=seconds / SEGMENTS,
+        bridge_args=["--stats", str(stats)],
+        planner_args=["--rate", "1000"],
+        watchdog_ms=None,
+    )
     out = tmp / f"rec-{record}"
     try:
         if record:

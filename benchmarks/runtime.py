@@ -57,6 +57,7 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
     port = free_port()
     stack = Stack(
         tmp,
+        watchdog_ms=None,
         segment_time=seconds / SEGMENTS,
         bridge_args=["--stats", str(stats)],
         planner_args=["--rate", str(rate), "--cmd-qos", qos],
@@ -129,7 +130,7 @@ def _reset(stack: Stack) -> None:
 def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
     out = {"abort": [], "planner SIGKILL (liveliness)": [], "planner SIGSTOP (watchdog only)": []}
     port = free_port()
-    stack = Stack(tmp, segment_time=0.5, app_port=port)
+    stack = Stack(tmp, segment_time=0.5, app_port=port, watchdog_ms=None)
     with browser_on(port):
         _holds(stack, cycles, out)
     return {k: np.array(v) for k, v in out.items()}

@@ -19,6 +19,11 @@ from glovebox import schema
 from glovebox.session import Endpoints, open_session
 
 REPO = Path(__file__).resolve().parents[1]
+#: the bridge's watchdog in tests whose subject is not the watchdog. This shared VM stalls
+#: a process for 30-95 ms now and then (benchmarks.runtime, "longest gap"), which trips the
+#: product's 20 ms default; the watchdog itself is tested in test_safety and by SIGKILL/SIGSTOP.
+#: Benchmarks pass watchdog_ms=None: they run the product's default.
+TEST_WATCHDOG_MS = 250.0
 
 
 def free_port() -> int:
@@ -65,6 +70,7 @@ class Stack:
         planner_args=(),
         planner: bool = True,
         app_port: int | None = None,
+        watchdog_ms: float | None = TEST_WATCHDOG_MS,
     ):
         self.port = free_port()
         self.router = f"tcp/127.0.0.1:{self.port}"
@@ -80,7 +86,8 @@ class Stack:
         self.alive: dict[str, bool] = {}
         self.cmds = 0
         common = ["--prefix", self.prefix]
-        self.start("bridge", ["bridge", *common, "--listen", self.router, *bridge_args])
+        watchdog = [] if watchdog_ms is None else ["--watchdog-ms", str(watchdog_ms)]
+        self.start("bridge", ["bridge", *common, "--listen", self.router, *watchdog, *bridge_args])
         self.session = wait_for(self._connect, 60, "the bridge's router")
         k = self.keys
         self._subs = [
@@ -167,7 +174,8 @@ class Stack:
 
     def kill(self, name: str, sig=signal.SIGKILL) -> None:
         self.procs[name].send_signal(sig)
-        self.procs[name].wait(5)
+        if sig != signal.SIGSTOP:
+            self.procs[name].wait(5)
 
     def close(self) -> None:
         for s in self._subs:

@@ -21,7 +21,7 @@ import pytest
 from app.gui import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION, GIZMO_SCALE
 from glovebox import schema
 from planner.nlp import arm_height
-from tests.stack import REPO, free_port, goto, try_open, wait_for
+from tests.stack import REPO, TEST_WATCHDOG_MS, free_port, goto, try_open, wait_for
 
 VIEW = {"width": 1400, "height": 900}
 FLAGS = [
@@ -76,7 +76,7 @@ def up(tmp_path):
     router, port, prefix = f"tcp/127.0.0.1:{free_port()}", free_port(), f"test/{uuid.uuid4().hex[:8]}"
     log = open(tmp_path / "up.log", "w")
     cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", router, "--port", str(port), "--prefix", prefix]
-    cmd += ["--recordings", str(tmp_path)]
+    cmd += ["--recordings", str(tmp_path), "--watchdog-ms", str(TEST_WATCHDOG_MS)]
     proc = subprocess.Popen([*cmd, "--segment-time", "3.0"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
     try:
         yield router, port, prefix, tmp_path / "up.log"

@@ -1,5 +1,6 @@
 """Planner and bridge as real processes over real Zenoh on 127.0.0.1."""
 
+import signal
 import time
 
 import msgspec
@@ -162,4 +163,17 @@ def test_bad_commands_are_rejected_and_nothing_moves(tmp_path):
         for words in ("not a msgpack message", "NaN", "schema version 99", "replayed", "not the approved plan", "stale"):
             assert words in log, words
     finally:
+        stack.close()
+
+
+def test_a_hung_planner_is_caught_by_the_20_ms_watchdog(tmp_path):
+    # SIGSTOP keeps the planner's liveliness token alive for a lease: only the watchdog sees it
+    stack = Stack(tmp_path, watchdog_ms=None)  # the product's default, 20 ms
+    try:
+        _execute(stack)
+        stack.kill("planner", signal.SIGSTOP)
+        held = stack.wait_mode("HOLD", timeout=1)
+        assert "watchdog: no valid command for" in held.fault
+    finally:
+        stack.procs["planner"].send_signal(signal.SIGCONT)
         stack.close()
