@@ -23,6 +23,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.runtime
 	$(BIN)/python -m benchmarks.gui
 	$(BIN)/python -m benchmarks.record
+	$(BIN)/python -m benchmarks.floor
 
 clean:
 	rm -rf $(VENV) out
