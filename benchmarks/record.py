@@ -1,6 +1,6 @@
 """Recorder overhead: the 1 kHz command stream with and without `glovebox record`, in one run.
 
-    python -m benchmarks.record [--seconds 60]
+    python -m benchmarks.record [--seconds 20] [--pairs 3]
 
 Bridge and planner processes on 127.0.0.1 stream the paper path at 1 kHz; the
 recorder, when on, subscribes to every key. Reported: the bridge's one-way command
@@ -62,6 +62,7 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
     return {
         "ended": ended,
         "record": record,
+        "lat": lat,
         "n": len(seq),
         "p50": np.median(lat),
         "p99": np.percentile(lat, 99),
@@ -72,28 +73,36 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=20.0, help="length of each stream")
+    ap.add_argument("--pairs", type=int, default=3, help="off/on pairs, interleaved, so drift hits both alike")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        off, on = (run(Path(d), args.seconds, r) for r in (False, True))
-    added = on["p99"] - off["p99"]
+        runs = [run(Path(d), args.seconds, r) for _ in range(args.pairs) for r in (False, True)]
+    off = [r for r in runs if not r["record"]]
+    on = [r for r in runs if r["record"]]
+    pooled = {k: np.concatenate([r["lat"] for r in v]) for k, v in (("off", off), ("on", on))}
+    p99 = {k: np.percentile(v, 99) for k, v in pooled.items()}
+    pair_added = [b["p99"] - a["p99"] for a, b in zip(off, on)]
     lines = [
-        f"`python -m benchmarks.record --seconds {args.seconds:g}`, {time.strftime('%Y-%m-%d')}: "
-        f"the paper path at 1 kHz, {args.seconds:g} s.",
+        f"`python -m benchmarks.record --seconds {args.seconds:g} --pairs {args.pairs}`, {time.strftime('%Y-%m-%d')}: "
+        f"the paper path at 1 kHz, {args.pairs} interleaved off/on pairs of {args.seconds:g} s.",
         "",
-        "| recorder | commands | latency p50 (ms) | p99 (ms) | recorder CPU (share of a core) | MCAP MB per minute | ended |",
-        "|---|---|---|---|---|---|---|",
+        "| run | recorder | commands | latency p50 (ms) | p99 (ms) | recorder CPU (of a core) | MCAP MB per minute | ended |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for r in (off, on):
+    for i, r in enumerate(runs):
         lines.append(
-            f"| {'on' if r['record'] else 'off'} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | "
+            f"| {i + 1} | {'on' if r['record'] else 'off'} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | "
             + (f"{100 * r['cpu']:.0f}% | {r['mb_min']:.1f} |" if r["record"] else "– | – |")
             + f" {r['ended']} |"
         )
+    added = p99["on"] - p99["off"]
     lines += [
         "",
-        f"Added p99 latency: {added:+.3f} ms (target <= 0.1 ms: {'met' if added <= 0.1 else '**not met**'}); "
-        f"p99 ratio on/off {on['p99'] / off['p99']:.2f}x.",
+        f"Pooled p99: off {p99['off']:.3f} ms, on {p99['on']:.3f} ms; added {added:+.3f} ms "
+        f"(ratio {p99['on'] / p99['off']:.2f}x). Per pair: " + ", ".join(f"{x:+.3f}" for x in pair_added) + " ms.",
+        f"Target: <= 0.1 ms added at p99: {'met' if added <= 0.1 else '**not met**'} on the pooled figure; "
+        f"the pairs spread {np.ptp(pair_added):.2f} ms, so read it with that resolution.",
     ]
     text = "\n".join(lines)
     print(text)
