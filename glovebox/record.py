@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import zenoh
 from mcap.writer import CompressionType, Writer
 
@@ -49,7 +50,7 @@ class McapLog:
             sid = self.writer.register_schema(
                 name=getattr(cls, "SCHEMA", "") or f"glovebox.{cls.__name__}",
                 encoding="jsonschema",
-                data=recording.msgspec.json.encode(recording.json_schema(cls)),
+                data=msgspec.json.encode(recording.json_schema(cls)),
             )
             self.channels[topic] = self.writer.register_channel(topic=f"/{topic}", message_encoding="json", schema_id=sid)
 

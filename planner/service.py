@@ -166,11 +166,17 @@ class PlannerService:
             return
         self.state = state
         self.state_seen.set()
-        if state.mode in ("HOLD", "ABORTED", "FAULT") and self.streaming is not None and self.streaming.is_alive():
-            # the bridge rejects everything from here: stop, and say why
-            threading.Thread(
-                target=self.stop_stream, args=(f"the bridge is {state.mode} ({state.fault}): streaming stopped",)
-            ).start()
+        thread = self.streaming
+        if (
+            state.mode in ("HOLD", "ABORTED", "FAULT")
+            and thread is not None
+            and thread.is_alive()
+            and not self.stream_stop.is_set()
+        ):
+            # the bridge rejects everything from here: stop now (once, though states keep coming), and say why
+            self.stream_stop.set()
+            why = f"the bridge is {state.mode} ({state.fault}): streaming stopped"
+            threading.Thread(target=self._stopped, args=(thread, why), daemon=True).start()
 
     def on_approved(self, sample: zenoh.Sample) -> None:
         try:
@@ -263,12 +269,17 @@ class PlannerService:
 
     def stop_stream(self, why: str) -> None:
         thread = self.streaming
+        if thread is not None and thread.is_alive() and not self.stream_stop.is_set():
+            self.stream_stop.set()
+            self._stopped(thread, why)
         self.stream_stop.set()
-        if thread is not None and thread.is_alive():
-            if threading.current_thread() is not thread:
-                thread.join(1.0)
-            if why:
-                self.status("IDLE", why)
+
+    def _stopped(self, thread: threading.Thread, why: str) -> None:
+        """Wait for a stopped stream's thread to end, and say why it stopped."""
+        if threading.current_thread() is not thread:
+            thread.join(1.0)
+        if why:
+            self.status("IDLE", why)
 
     def stream(self, plan: schema.Plan, waypoints: list[Waypoint], gamma0: np.ndarray, stop: threading.Event) -> None:
         """The command stream along [start_q, waypoint 0, …]: Eq. 10 at every tick, on an absolute schedule.
