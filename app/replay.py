@@ -62,7 +62,6 @@ class Timeline:
     def _new(self) -> None:
         r = self.robot
         self.sup = Supervisor(r.joint_names, [c.arm for c in self.candidates], r.effort_limit, who="replay")
-        self.sup.owner = None
         self.applied = 0
         self.events = []
 

@@ -45,7 +45,6 @@ class Limits:
     q_max: np.ndarray
     effort: np.ndarray
     safe_radius: float
-    zmp_center: np.ndarray
     path_tolerance: float = 0.02  # rad, |q_des − the approved path at its phase|∞
     max_step: float = 0.02  # rad, |q_des − previous q_des|∞ between two commands
     start_tolerance: float = 0.02  # rad, |plan start − measured q|∞ to approve

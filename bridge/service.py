@@ -92,7 +92,6 @@ class Bridge:
             q_max=robot.q_max,
             effort=robot.effort_limit,
             safe_radius=scene.safe_radius,
-            zmp_center=scene.zmp_desired,
             path_tolerance=cfg.path_tolerance,
             watchdog_ns=int(cfg.watchdog_ms * 1e6),
         )

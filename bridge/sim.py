@@ -27,7 +27,7 @@ from scipy.optimize import nnls
 
 from bridge.backend import Measurement
 from planner import statics, torque
-from planner.controller import ACTIVE_FORCE, hand_points, supports
+from planner.controller import ACTIVE_FORCE, hand_jacobians, hand_points, supports
 from planner.model import Robot
 from planner.scene import Scene
 
@@ -54,8 +54,7 @@ class SimRobot:
         mass = scene.object_mass if bar_mass is None else float(bar_mass)
         if not np.isfinite(mass) or mass < 0:
             raise ValueError(f"bar mass must be a finite number >= 0 kg, got {bar_mass!r}")
-        self.object_wrench = scene.drive_force - mass * scene.gravity
-        self.object_wrench = np.concatenate([self.object_wrench, np.zeros(3)])
+        self.object_wrench = scene.wrench_for(mass)
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
         self.data = robot.model.createData()
@@ -74,8 +73,7 @@ class SimRobot:
         pin.computeJointJacobians(model, data, self.q)
         points = hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(points, (points[0] + points[1]) / 2, self.object_wrench)
-        J_h = [pin.getFrameJacobian(model, data, self.robot.frame_id(a.palm), pin.LOCAL_WORLD_ALIGNED) for a in self.scene.arms]
-        tau_h = torque.object_torque(J_h, h_c)
+        tau_h = torque.object_torque(hand_jacobians(self.robot, self.scene, data), h_c)
         unit = supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
         gamma = np.zeros(len(self.candidates))
         loaded = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]

@@ -76,7 +76,7 @@ class Endpoints:
     extra: dict = field(default_factory=dict)
 
 
-def _tcp_port(endpoint: str) -> tuple[str, int] | None:
+def tcp_port(endpoint: str) -> tuple[str, int] | None:
     proto, _, addr = endpoint.partition("/")
     if proto != "tcp" or ":" not in addr:
         return None
@@ -89,7 +89,7 @@ def _tcp_port(endpoint: str) -> tuple[str, int] | None:
 
 def check_free(endpoint: str) -> None:
     """SessionError when a tcp endpoint to listen on is already taken: never move to another port silently."""
-    hp = _tcp_port(endpoint)
+    hp = tcp_port(endpoint)
     if hp is None:
         return
     with socket.socket(socket.AF_INET6 if ":" in hp[0] else socket.AF_INET) as s:

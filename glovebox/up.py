@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 
-from glovebox.session import _tcp_port, check_free
+from glovebox.session import check_free, tcp_port
 from planner.errors import GloveboxError
 
 STOP_S = 1.5
@@ -34,7 +34,7 @@ def _forward(args, names: list[str]) -> list[str]:
 
 
 def _wait_listening(endpoint: str, proc: subprocess.Popen, timeout: float) -> None:
-    host, port = _tcp_port(endpoint)
+    host, port = tcp_port(endpoint)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if proc.poll() is not None:

@@ -84,8 +84,11 @@ class Scene:
     @property
     def object_wrench(self) -> np.ndarray:
         """h_o, applied by the hands on the object: carry its weight, plus the drive force."""
-        force = self.drive_force - self.object_mass * self.gravity
-        return np.concatenate([force, np.zeros(3)])
+        return self.wrench_for(self.object_mass)
+
+    def wrench_for(self, mass: float) -> np.ndarray:
+        """h_o for a bar of this mass (the simulator's may differ from the planned one)."""
+        return np.concatenate([self.drive_force - mass * self.gravity, np.zeros(3)])
 
     def path_xy(self) -> np.ndarray:
         """The desired object centre (x, y) at each waypoint: a straight, evenly spaced path."""

@@ -17,7 +17,6 @@ def _guard(**kw) -> Guard:
         q_max=np.full(N, 1.0),
         effort=np.full(N, 10.0),
         safe_radius=0.15,
-        zmp_center=np.zeros(2),
         max_step=0.03,
         **kw,
     )
