@@ -120,12 +120,16 @@ class Bridge:
         if self._n_stats < len(self._stats):
             self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, now)
             self._n_stats += 1
-        d = self.guard.command(msg.seq, msg.stamp_ns, msg.plan_id, q_des, tau_ff, msg.phase, msg.final, now)
+        # decided and applied under the guard's lock, so no state is published with the
+        # new mode (IDLE after the final command) and the old configuration
+        with self.guard.lock:
+            d = self.guard.command(msg.seq, msg.stamp_ns, msg.plan_id, q_des, tau_ff, msg.phase, msg.final, now)
+            if d.accepted:
+                with self.robot_lock:
+                    self.backend.command(d.q, d.tau)
         if not d.accepted:
             self.log(f"rejected {d.reason}")
             return
-        with self.robot_lock:
-            self.backend.command(d.q, d.tau)
         if d.clamped:
             self.log(f"cmd seq {msg.seq}: torque clamped to the effort limits on {', '.join(d.clamped)}")
         if d.final:
@@ -271,8 +275,9 @@ class Bridge:
                     now = time.monotonic_ns()
                     if now >= next_state or self.events.is_set():
                         self.events.clear()
-                        self._measure()
-                        self.publish_state()
+                        with self.guard.lock:  # the measurement and the mode, as one snapshot
+                            self._measure()
+                            self.publish_state()
                         next_state = now + period_ns
                     fault = self.guard.tick(time.time_ns())
                     if fault:
