@@ -5,8 +5,11 @@
 A publisher process puts a Command-sized message (the planner's encoding, its
 session config and QoS) at 1 kHz, and a subscriber process (a router, like the
 bridge) records each arrival; nothing else runs. Its p99 is what the runtime's
-1 kHz p99 (benchmarks.runtime) can at best reach on this machine: side by side
-with the same stream through planner and bridge under load.
+1 kHz p99 (benchmarks.runtime) can at best reach on this machine.
+
+Side by side, interleaved in rounds: with idle CPUs free to sleep (the OS default)
+and with both processes holding them awake (`glovebox.realtime.cpus_awake`, what
+bridge and planner do unless --let-cpus-sleep).
 """
 
 from __future__ import annotations
@@ -23,16 +26,17 @@ import zenoh
 
 from benchmarks.markdown import write_section
 from glovebox import schema
-from glovebox.session import Endpoints, open_session, prompt_callbacks, realtime
+from glovebox.realtime import cpus_awake, prompt_callbacks, realtime
+from glovebox.session import Endpoints, open_session
 from tests.stack import REPO, free_port
 
 KEY = "floor/cmd"
 
 
-def publish(router: str, seconds: float, rate: float) -> None:
+def publish(router: str, seconds: float, rate: float, awake: bool) -> None:
     prompt_callbacks()
     realtime("floor publisher")
-    with open_session(Endpoints("client", connect=(router,))) as s:
+    with cpus_awake("floor publisher", awake), open_session(Endpoints("client", connect=(router,))) as s:
         pub = s.declare_publisher(
             KEY, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
         )
@@ -46,7 +50,7 @@ def publish(router: str, seconds: float, rate: float) -> None:
                 time.sleep(wait)
 
 
-def subscribe(router: str, out: Path, seconds: float) -> None:
+def subscribe(router: str, out: Path, seconds: float, awake: bool) -> None:
     prompt_callbacks()
     realtime("floor subscriber")
     rows = []
@@ -56,44 +60,69 @@ def subscribe(router: str, out: Path, seconds: float) -> None:
         m = schema.decode(schema.Command, sample.payload.to_bytes())
         rows.append((m.seq, m.stamp_ns, now))
 
-    with open_session(Endpoints("router", listen=(router,))) as s:
+    with cpus_awake("floor subscriber", awake), open_session(Endpoints("router", listen=(router,))) as s:
         s.declare_subscriber(KEY, on)
         time.sleep(seconds)
     np.save(out, np.array(rows, dtype=np.int64))
 
 
+def run(seconds: float, awake: bool, tmp: Path) -> np.ndarray:
+    """(seq, stamp, receipt) ns of one stream."""
+    router = f"tcp/127.0.0.1:{free_port()}"
+    out = tmp / f"floor-{time.monotonic_ns()}.npy"
+    base = [sys.executable, "-m", "benchmarks.floor", "--router", router] + (["--awake"] if awake else [])
+    sub = subprocess.Popen([*base, "--role", "sub", "--out", str(out), "--seconds", str(seconds + 4)], cwd=REPO)
+    time.sleep(2.0)
+    pub = subprocess.Popen([*base, "--role", "pub", "--seconds", str(seconds)], cwd=REPO)
+    pub.wait()
+    sub.wait()
+    return np.load(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=60.0, help="total stream time per variant")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds; each stream is seconds/rounds long")
     ap.add_argument("--role", choices=("pub", "sub"), help=argparse.SUPPRESS)
     ap.add_argument("--router", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
+    ap.add_argument("--awake", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.role == "pub":
-        return publish(args.router, args.seconds, 1000.0)
+        return publish(args.router, args.seconds, 1000.0, args.awake)
     if args.role == "sub":
-        return subscribe(args.router, Path(args.out), args.seconds)
-    router = f"tcp/127.0.0.1:{free_port()}"
+        return subscribe(args.router, Path(args.out), args.seconds, args.awake)
+    variants = {"CPUs may sleep (OS default)": False, "CPUs held awake (bridge, planner default)": True}
+    runs: dict[str, list[np.ndarray]] = {name: [] for name in variants}
     with tempfile.TemporaryDirectory() as d:
-        out = Path(d) / "floor.npy"
-        base = [sys.executable, "-m", "benchmarks.floor", "--router", router]
-        sub = subprocess.Popen([*base, "--role", "sub", "--out", str(out), "--seconds", str(args.seconds + 4)], cwd=REPO)
-        time.sleep(2.0)
-        pub = subprocess.Popen([*base, "--role", "pub", "--seconds", str(args.seconds)], cwd=REPO)
-        pub.wait()
-        sub.wait()
-        seq, stamp, recv = np.load(out).T
-    lat = (recv - stamp) / 1e6
+        for _ in range(args.rounds):
+            for name, awake in variants.items():
+                runs[name].append(run(args.seconds / args.rounds, awake, Path(d)))
     lines = [
-        f"`python -m benchmarks.floor --seconds {args.seconds:g}`, {time.strftime('%Y-%m-%d')}: a Command-sized message at",
-        "1 kHz from a client process to a router process, same config and QoS as the planner's stream, no other work.",
+        f"`python -m benchmarks.floor --seconds {args.seconds:g} --rounds {args.rounds}`, {time.strftime('%Y-%m-%d')}: "
+        "a Command-sized message at 1 kHz from a client process",
+        "to a router process, same config and QoS as the planner's stream, no other work; the two variants interleaved",
+        f"in {args.rounds} rounds and pooled.",
         "",
-        "| stream | messages | latency p50 (ms) | p99 | max | longest gap (ms) | lost |",
-        "|---|---|---|---|---|---|---|",
-        f"| bare Zenoh, 1 kHz | {len(seq)} | {np.median(lat):.3f} | {np.percentile(lat, 99):.3f} | {lat.max():.2f} | "
-        f"{np.max(np.diff(recv)) / 1e6:.1f} | {int(seq.max()) + 1 - len(np.unique(seq))} |",
+        "| stream | messages | latency p50 (ms) | p99 | p99.9 | max | over 1 ms | longest gap (ms) | lost |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    p99 = {}
+    for name, parts in runs.items():
+        seq = np.concatenate([r[:, 0] for r in parts])
+        lat = np.concatenate([(r[:, 2] - r[:, 1]) / 1e6 for r in parts])
+        gap = max(np.max(np.diff(r[:, 2])) / 1e6 for r in parts)
+        lost = sum(int(r[:, 0].max()) + 1 - len(np.unique(r[:, 0])) for r in parts)
+        p99[name] = np.percentile(lat, 99)
+        lines.append(
+            f"| {name} | {len(seq)} | {np.median(lat):.3f} | {p99[name]:.3f} | {np.percentile(lat, 99.9):.3f} | "
+            f"{lat.max():.2f} | {np.mean(lat > 1.0):.2%} | {gap:.1f} | {lost} |"
+        )
+    sleep, awake = p99.values()
+    lines += [
         "",
-        "Compare with the 1 kHz rows of the runtime section: the planner and bridge's own cost is their p99 less this one.",
+        f"p99 asleep/awake: {sleep / awake:.1f}x. Compare with the 1 kHz rows of the runtime section: the planner and",
+        "bridge's own cost is their p99 less the awake row's.",
     ]
     text = "\n".join(lines)
     print(text)

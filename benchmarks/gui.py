@@ -8,7 +8,7 @@
   the paper's 9 waypoints from the start. Side by side: the planner with `--solver
   sqp` (ours) and `--solver ipopt`.
 - State → browser: how many times a second the live status text changes in the
-  page while a plan executes (the bridge publishes state at 200 Hz; the app draws
+  page while a plan executes (the bridge publishes state at 100 Hz; the app draws
   at 25 Hz).
 """
 

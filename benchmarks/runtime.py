@@ -6,7 +6,8 @@ Real bridge, planner and app processes on 127.0.0.1, a headless Chromium on the 
 and a probe session that decodes every state and command. Side by side in one run:
 
 - the command stream, at 500 Hz and 1 kHz, with the planner's QoS (express,
-  BLOCK, REAL_TIME) and with Zenoh's default QoS. One-way latency is the bridge's
+  DROP, REAL_TIME) and with Zenoh's default QoS; at 1 kHz also without the
+  browser, and with idle CPUs free to sleep (`--let-cpus-sleep`). One-way latency is the bridge's
   receipt time minus the planner's stamp (one machine, one clock); jitter is the
   spread of the bridge's inter-arrival times around the period; loss counts the
   sequence numbers that never arrived.
@@ -52,15 +53,16 @@ def browser_on(port: int):
             browser.close()
 
 
-def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True) -> dict:
-    stats = tmp / f"stats-{qos}-{rate:.0f}.npy"
+def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True, awake: bool = True) -> dict:
+    stats = tmp / f"stats-{qos}-{rate:.0f}-{time.monotonic_ns()}.npy"
     port = free_port()
+    sleep = [] if awake else ["--let-cpus-sleep"]
     stack = Stack(
         tmp,
         watchdog_ms=None,
         segment_time=seconds / SEGMENTS,
-        bridge_args=["--stats", str(stats)],
-        planner_args=["--rate", str(rate), "--cmd-qos", qos],
+        bridge_args=["--stats", str(stats), *sleep],
+        planner_args=["--rate", str(rate), "--cmd-qos", qos, *sleep],
         app_port=port,
     )
     try:
@@ -77,7 +79,7 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
         "rate": rate,
-        "qos": qos if browser else f"{qos}, no browser",
+        "qos": qos + ("" if browser else ", no browser") + ("" if awake else ", CPUs may sleep"),
         "n": len(seq),
         "p50": np.median(lat),
         "p99": np.percentile(lat, 99),
@@ -179,6 +181,7 @@ def main() -> None:
         tmp = Path(d)
         streams = [stream(tmp, rate, qos, args.seconds) for rate in (500.0, 1000.0) for qos in ("realtime", "default")]
         streams.append(stream(tmp, 1000.0, "realtime", args.seconds, browser=False))
+        streams.append(stream(tmp, 1000.0, "realtime", args.seconds, awake=False))
         hold = holds(tmp, args.cycles)
     lines = [
         f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles}`, {time.strftime('%Y-%m-%d')}.",
@@ -213,9 +216,11 @@ def main() -> None:
     kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (watchdog only)"])
     lines += ["", f"Median ratio watchdog-only / liveliness: {stop / kill:.1f}x.", ""]
     fast = next(r for r in streams if r["rate"] == 1000.0 and r["qos"] == "realtime")
-    quiet = streams[-1]
+    quiet, asleep = streams[-2], streams[-1]
     lines += [
         f"1 kHz p99 with the browser / without: {fast['p99'] / quiet['p99']:.2f}x ({fast['p99']:.3f} / {quiet['p99']:.3f} ms).",
+        f"1 kHz p99 with CPUs free to sleep (`--let-cpus-sleep`) / held awake (the default): "
+        f"{asleep['p99'] / fast['p99']:.2f}x ({asleep['p99']:.3f} / {fast['p99']:.3f} ms).",
         "",
     ]
     lines += [

@@ -18,11 +18,13 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from bridge.backend import Measurement
 from bridge.safety import Guard, Limits
 from bridge.sim import SimRobot
 from glovebox import schema
+from glovebox.realtime import cpus_awake, prompt_callbacks, realtime
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session, prompt_callbacks, realtime
+from glovebox.session import Endpoints, open_session
 from planner.grasp import initial_configuration
 from planner.model import load_robot
 from planner.nlp import candidates_for
@@ -37,7 +39,7 @@ class BridgeConfig:
     endpoints: Endpoints
     prefix: str = "glovebox/valkyrie"
     scene: str = "paper"
-    state_hz: float = 200.0
+    state_hz: float = 100.0  # the required minimum: each state costs a measurement, 0.35 ms holding the GIL
     watchdog_ms: float = 20.0
     path_tolerance: float = 0.02
     bar_mass: float | None = None
@@ -45,6 +47,7 @@ class BridgeConfig:
     force_noise: float = 0.0
     seed: int | None = None
     stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
+    cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (glovebox.realtime)
 
 
 class _Log:
@@ -97,7 +100,6 @@ class Bridge:
         )
         self.guard = Guard(limits, robot.joint_names)
         self.robot_lock = threading.Lock()
-        self.measurement = self.backend.measure()
         self.state_seq = 0
         self.log = _Log()
         self.events = threading.Event()  # a mode change: publish state now
@@ -208,15 +210,28 @@ class Bridge:
         self.status_pub.put(schema.encode(msg))
 
     def publish_state(self) -> None:
-        m, g = self.measurement, self.guard
+        """One State: the guard's fields as one snapshot, then a measurement taken after it.
+
+        The measurement runs outside the guard's lock, so a command waits for it no
+        longer than for the GIL. Taken after the snapshot, it is never older than the
+        mode it is published with: the final command's IDLE never goes out with the
+        configuration from before that command.
+        """
+        g = self.guard
         with g.lock:
-            msg = schema.State(
-                seq=self.state_seq,
-                stamp_ns=time.time_ns(),
-                mode=g.mode.value,
-                mode_since_ns=g.mode_since_ns,
-                plan_id=g.approved.plan_id if g.approved else "",
-                q=schema.pack(m.q),
+            mode = g.mode.value
+            since = g.mode_since_ns
+            plan_id = g.approved.plan_id if g.approved else ""
+            phase, fault, clamped = g.last_phase, g.fault, list(g.clamped)
+            accepted, rejected, last_reject = g.accepted, g.rejected, g.last_reject
+        m = self._measure()
+        msg = schema.State(
+            seq=self.state_seq,
+            stamp_ns=time.time_ns(),
+            mode=mode,
+            mode_since_ns=since,
+            plan_id=plan_id,
+            q=schema.pack(m.q),
                 tau=schema.pack(m.tau),
                 contact_forces=schema.pack(m.contact_forces),
                 contact_points=schema.pack(m.contact_points),
@@ -225,30 +240,31 @@ class Bridge:
                 fzmp=schema.pack(m.fzmp),
                 zmp_distance=float(np.linalg.norm(m.zmp - self.scene.zmp_desired)),
                 object=schema.pack(m.object),
-                hands=schema.pack(m.hands),
-                phase=g.last_phase,
-                fault=g.fault,
-                clamped=list(g.clamped),
-                accepted=g.accepted,
-                rejected=g.rejected,
-                last_reject=g.last_reject,
-            )
+            hands=schema.pack(m.hands),
+            phase=phase,
+            fault=fault,
+            clamped=clamped,
+            accepted=accepted,
+            rejected=rejected,
+            last_reject=last_reject,
+        )
         self.state_seq += 1
         self.state_pub.put(schema.encode(msg))
 
-    def _measure(self) -> None:
+    def _measure(self) -> Measurement:
         with self.robot_lock:
-            self.measurement = self.backend.measure()
-        fault = self.guard.check_zmp(float(np.linalg.norm(self.measurement.zmp - self.scene.zmp_desired)))
+            m = self.backend.measure()
+        fault = self.guard.check_zmp(float(np.linalg.norm(m.zmp - self.scene.zmp_desired)))
         if fault:
-            self._stop(fault)
+            self._stop(fault)  # and the next loop publishes the FAULT at once
+        return m
 
     # -- the process -----------------------------------------------------------
     def run(self, stop: threading.Event, ready: threading.Event | None = None) -> None:
         prompt_callbacks()
         realtime("bridge")  # before the session opens, so Zenoh's threads inherit it
         k = self.keys
-        with open_session(self.cfg.endpoints) as session:
+        with cpus_awake("bridge", self.cfg.cpus_awake), open_session(self.cfg.endpoints) as session:
             enc = schema.encoding
             self.state_pub = session.declare_publisher(k.state, encoding=enc(schema.State), express=True)
             self.status_pub = session.declare_publisher(k.status, encoding=enc(schema.Status))
@@ -275,9 +291,7 @@ class Bridge:
                     now = time.monotonic_ns()
                     if now >= next_state or self.events.is_set():
                         self.events.clear()
-                        with self.guard.lock:  # the measurement and the mode, as one snapshot
-                            self._measure()
-                            self.publish_state()
+                        self.publish_state()
                         next_state = now + period_ns
                     fault = self.guard.tick(time.time_ns())
                     if fault:

@@ -72,6 +72,7 @@ def _bridge(args) -> int:
         force_noise=args.force_noise,
         seed=args.seed,
         stats=Path(args.stats) if args.stats else None,
+        cpus_awake=not args.let_cpus_sleep,
     )
     return _until_signal(Bridge(cfg).run)
 
@@ -88,6 +89,7 @@ def _planner(args) -> int:
         segment_s=args.segment_time,
         options=_options(args),
         cmd_qos=args.cmd_qos,
+        cpus_awake=not args.let_cpus_sleep,
     )
     return _until_signal(PlannerService(cfg).run)
 
@@ -143,8 +145,16 @@ def _solver_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-torque-limits", action="store_true", help="drop the joint-torque constraints")
 
 
+def _realtime_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--let-cpus-sleep",
+        action="store_true",
+        help="do not hold idle CPUs awake (saves power; an idle CPU may then add up to ~1 ms to each command)",
+    )
+
+
 def _bridge_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--state-rate", type=float, default=200.0, help="state publishing rate, Hz (default %(default)s)")
+    p.add_argument("--state-rate", type=float, default=100.0, help="state publishing rate, Hz (default %(default)s)")
     p.add_argument("--watchdog-ms", type=float, default=20.0, help="hold after this long without a valid command")
     p.add_argument("--path-tolerance", type=float, default=0.02, help="rad a command may stray from the approved path")
     p.add_argument("--bar-mass", type=float, help="simulated bar mass, kg (default: the scene's)")
@@ -173,12 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", default="paper", help="scene name in assets/scenes, or a .toml path")
     _zenoh_args(p)
     _bridge_args(p)
+    _realtime_args(p)
     p.set_defaults(run=_bridge)
 
     p = sub.add_parser("planner", help="the planner service: goals in, previews out, approved plans streamed")
     _solver_args(p)
     _zenoh_args(p)
     _planner_args(p)
+    _realtime_args(p)
     p.set_defaults(run=_planner)
 
     p = sub.add_parser("app", help="the browser supervisor (viser), a client of the bridge")
@@ -208,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     _solver_args(p)
     _bridge_args(p)
     _planner_args(p)
+    _realtime_args(p)
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
     p.add_argument("--router", default="tcp/127.0.0.1:7447", help="the bridge's router endpoint (default %(default)s)")
     p.add_argument("--port", type=int, default=8080, help="GUI port on 127.0.0.1 (default %(default)s)")

@@ -21,8 +21,9 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from glovebox import recording, schema
+from glovebox.realtime import prompt_callbacks
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session, prompt_callbacks
+from glovebox.session import Endpoints, open_session
 
 FLUSH_S = 0.5
 #: compressed chunks are closed at this size, or by the flush timer, whichever comes first

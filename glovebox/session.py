@@ -8,11 +8,8 @@ processes as its clients. A deployment over several machines passes --listen /
 
 from __future__ import annotations
 
-import gc
 import json
-import os
 import socket
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,42 +22,6 @@ ROUTER = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
 #: µs a full link queue may hold up the sender before a droppable message is dropped
 DROP_WAIT_US = 50
-
-
-#: the GIL switch interval of the service processes (s)
-SWITCH_INTERVAL_S = 2e-4
-
-
-#: SCHED_RR priority of the control path (bridge process, planner's stream thread)
-REALTIME_PRIORITY = 10
-
-
-def prompt_callbacks() -> None:
-    """Make Zenoh callbacks prompt in this process.
-
-    A callback waits for the GIL behind any computing thread for up to the switch
-    interval, 5 ms by default: far over the command stream's 1 ms latency target.
-    And a full garbage collection walks every object the process has built (the
-    models, the NLPs): frozen after start-up, they are never walked again.
-    """
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
-    gc.collect()
-    gc.freeze()
-
-
-def realtime(who: str) -> bool:
-    """Put the calling thread (and the threads it starts later) on SCHED_RR.
-
-    On a loaded machine (a software-rendered browser on 2 cores) an ordinary thread
-    can wait tens of milliseconds for a core, past the bridge's 20 ms watchdog. Needs
-    CAP_SYS_NICE; without it this says so once and goes on at normal priority.
-    """
-    try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(REALTIME_PRIORITY))
-        return True
-    except (PermissionError, OSError, AttributeError) as exc:
-        print(f"{who}: real-time priority unavailable ({exc}); running at normal priority", file=sys.stderr, flush=True)
-        return False
 
 
 class SessionError(GloveboxError):

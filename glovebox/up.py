@@ -65,11 +65,10 @@ def up(args) -> int:
     solver = _forward(args, ["scene", "solver", "balance", "no_torque_limits"])
     base = [sys.executable, "-m", "glovebox.cli"]
     bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", args.router]
-    bridge += _forward(
-        args, ["state_rate", "watchdog_ms", "path_tolerance", "bar_mass", "q_noise", "force_noise", "seed", "stats"]
-    )
+    bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "bar_mass", "q_noise", "force_noise", "seed", "stats"]
+    bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", args.router]
-    planner += _forward(args, ["rate", "segment_time"])
+    planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])
     app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", args.router, "--port", str(args.port)]
 
     stop = threading.Event()

@@ -25,8 +25,9 @@ import pinocchio as pin
 import zenoh
 
 from glovebox import schema
+from glovebox.realtime import cpus_awake, prompt_callbacks, realtime
 from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session, prompt_callbacks, realtime
+from glovebox.session import Endpoints, open_session
 from planner.controller import Controller, hand_points
 from planner.errors import GloveboxError
 from planner.model import load_robot
@@ -50,6 +51,7 @@ class PlannerConfig:
     segment_s: float = 0.5
     options: Options = Options()
     cmd_qos: str = "realtime"  # "default": Zenoh's defaults, the baseline of benchmarks.runtime
+    cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (glovebox.realtime)
 
     def __post_init__(self):
         if self.cmd_qos not in ("realtime", "default"):
@@ -323,7 +325,7 @@ class PlannerService:
         # GIL (a Zenoh callback) would otherwise stall the real-time stream behind it
         realtime("planner")
         k = self.keys
-        with open_session(self.cfg.endpoints) as session:
+        with cpus_awake("planner", self.cfg.cpus_awake), open_session(self.cfg.endpoints) as session:
             enc = schema.encoding
             self.status_pub = session.declare_publisher(k.status, encoding=enc(schema.Status))
             self.plan_pub = session.declare_publisher(
