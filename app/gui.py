@@ -36,6 +36,8 @@ GIZMO_SCALE = 0.3
 PREVIEW_PERIOD_S = 0.5
 #: the plots are redrawn on every PLOT_EVERY-th refresh
 PLOT_EVERY = 5
+#: s between the panel's batch and the scene's, so viser sends them as two
+BATCH_GAP_S = 0.002
 FLOOR_Z = 0.002
 
 GREEN, RED, GREY, BLUE = (30, 170, 60), (220, 40, 40), (150, 150, 150), (60, 120, 230)
@@ -58,6 +60,12 @@ def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
 def polygon(vertices: np.ndarray, z: float) -> np.ndarray:
     p = np.column_stack([vertices, np.full(len(vertices), z)])
     return np.stack([p, np.roll(p, -1, axis=0)], axis=1)
+
+
+def _px(width: float) -> dict:
+    """A line `width` pixels wide. World-unit lines take a second, blended anti-aliasing
+    pass in viser: in a browser without a GPU that cost 10-15% of the frame rate."""
+    return dict(thickness=width, thickness_units="screen")
 
 
 def _floor(xy) -> np.ndarray:
@@ -114,18 +122,18 @@ class Gui:
         # the wall, drawn as its outline and the two ports' rims at the arm plane
         z, y = self.arm_z, sc.wall_y
         wall = np.array([[-0.8, y, 0.6], [0.8, y, 0.6], [0.8, y, 1.6], [-0.8, y, 1.6]])
-        s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), (90, 90, 90), thickness=0.01)
+        s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), (90, 90, 90), **_px(3))
         for name, port in sc.ports.items():
             a = np.linspace(0, 2 * np.pi, 65)
             ring = np.column_stack([port.center_x + port.radius * np.cos(a), np.full(65, y), z + port.radius * np.sin(a)])
-            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), (60, 60, 60), thickness=0.008)
+            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), (60, 60, 60), **_px(2))
         self.candidate_marks = [
             s.add_icosphere(f"/glovebox/edges/{i}", radius=0.012, color=GREY, position=c.env_point)
             for i, c in enumerate(self.candidates)
         ]
         # floor overlays
-        s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), (40, 40, 40), thickness=0.006)
-        s.add_line_segments("/floor/safe_circle", circle(sc.zmp_desired, sc.safe_radius, FLOOR_Z), GREEN, thickness=0.004)
+        s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), (40, 40, 40), **_px(2))
+        s.add_line_segments("/floor/safe_circle", circle(sc.zmp_desired, sc.safe_radius, FLOOR_Z), GREEN, **_px(2))
         self.zmp = s.add_icosphere("/floor/zmp", radius=0.018, color=GREEN, position=_floor(sc.zmp_desired))
         self.fzmp = s.add_icosphere("/floor/fzmp", radius=0.018, color=RED, position=_floor(sc.zmp_desired))
         self.zmp_trail = s.add_point_cloud("/floor/zmp_trail", np.zeros((1, 3)), GREEN, point_size=0.008, point_shape="circle")
@@ -133,8 +141,8 @@ class Gui:
         self.ghost_zmp = s.add_icosphere("/floor/preview_zmp", radius=0.014, color=GREEN, opacity=0.4, visible=False)
         self.ghost_fzmp = s.add_icosphere("/floor/preview_fzmp", radius=0.014, color=RED, opacity=0.4, visible=False)
         # the bar, live and previewed, and the force arrows
-        self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), (200, 120, 30), thickness=0.03)
-        self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), (120, 160, 255), thickness=0.02, visible=False)
+        self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), (200, 120, 30), **_px(8))
+        self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), (120, 160, 255), **_px(6), visible=False)
         self.arrows = s.add_arrows(
             "/forces", np.zeros((1, 2, 3)), (230, 80, 20), shaft_radius=0.006, head_radius=0.014, head_length=0.03
         )
@@ -268,13 +276,26 @@ class Gui:
 
     # -- drawing (the service's refresh thread) ----------------------------------------
     def refresh(self) -> None:
-        with self._lock, self.server.atomic():
-            self._panel_state()
-            self._live()
-            self._preview()
-            self._refreshes += 1
-            if self._refreshes % PLOT_EVERY == 0:  # a few hundred points a series: redrawn less often
-                self._plots()
+        """Draw the supervisor's state: the panel first, in a batch of its own, then the scene.
+
+        viser's client applies a batch that touches only the panel at once, and holds
+        any batch with a scene change for its next frame: in a browser without a GPU
+        a frame can take 100 ms, and the mode, the preview's verdict and the buttons
+        should not wait for the ghost to be drawn.
+        """
+        with self._lock:
+            with self.server.atomic():
+                self._panel_state()
+                self._preview_panel()
+                self._refreshes += 1
+                if self._refreshes % PLOT_EVERY == 0:  # a few hundred points a series: redrawn less often
+                    self._plots()
+            self.server.flush()
+            time.sleep(BATCH_GAP_S)
+            with self.server.atomic():
+                self.goal_mark.color = self.sup.goal_color()
+                self._live()
+                self._preview_scene()
 
     def _panel_state(self) -> None:
         sup = self.sup
@@ -298,7 +319,6 @@ class Gui:
         owner = sup.owner or ""
         self.approve.disabled = not sup.approve_check(owner)[0]
         self.reset.disabled = not sup.reset_check(owner)[0]
-        self.goal_mark.color = sup.goal_color()
 
     def _live(self) -> None:
         live = self.sup.live
@@ -326,11 +346,14 @@ class Gui:
             if on:
                 label.position, label.text = p + np.array([0.0, 0.0, 0.04]), f"{g:.1f} N"
 
-    def _preview(self) -> None:
+    def _current_preview(self):
+        """The preview of the current goal, if there is one to show."""
         p = self.sup.preview
-        shown = p is not None and p.goal_id == self.sup.goal_id
-        self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
-        if not shown:
+        return p if p is not None and p.goal_id == self.sup.goal_id else None
+
+    def _preview_panel(self) -> None:
+        p = self._current_preview()
+        if p is None:
             self.step.disabled = True
             if self.sup.planning:
                 self.preview_text.content = "_planning…_"
@@ -344,9 +367,6 @@ class Gui:
             self._last_step_time = time.monotonic()
             self.step.value = (int(self.step.value) + 1) % len(p.q)
         k = int(self.step.value)
-        self.ghost.update_cfg(p.q[k])
-        self.ghost_bar.points = p.hands[k][None]
-        self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
         c = self.scene.zmp_desired
         head = "feasible" if p.feasible else "**NOT feasible**: " + self.sup.failure_text()
         forces = ", ".join(f"{c.name.split('/')[0]} {g:.1f} N" for c, g in zip(self.candidates, p.gamma[k]) if g > ACTIVE_FORCE)
@@ -355,6 +375,17 @@ class Gui:
             f"ZMP {np.linalg.norm(p.zmp[k] - c):.3f} m, FZMP {np.linalg.norm(p.fzmp[k] - c):.3f} m from the centre; "
             f"supports: {forces or 'none'}"
         )
+
+    def _preview_scene(self) -> None:
+        p = self._current_preview()
+        shown = p is not None
+        self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
+        if not shown:
+            return
+        k = min(int(self.step.value), len(p.q) - 1)
+        self.ghost.update_cfg(p.q[k])
+        self.ghost_bar.points = p.hands[k][None]
+        self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
 
     def _plots(self) -> None:
         d = self.sup.plot_data()

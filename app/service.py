@@ -135,11 +135,16 @@ class App:
                 token = session.liveliness().declare_token(k.alive("app"))
                 print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
                 try:
+                    # on a fixed schedule, so a refresh's own time does not lower the rate; a new
+                    # preview is drawn at once, between the ticks
+                    period, due = 1.0 / REFRESH_HZ, time.monotonic()
                     while not stop.is_set():
-                        # a new preview is drawn at once; everything else at REFRESH_HZ
-                        self.dirty.wait(1.0 / REFRESH_HZ)
+                        self.dirty.wait(max(0.0, due - time.monotonic()))
                         self.dirty.clear()
                         gui.refresh()
+                        now = time.monotonic()
+                        if now >= due:
+                            due = max(due + period, now)  # after a stall: one refresh at once, not the missed ones
                 finally:
                     token.undeclare()
                     for s in subs:

@@ -6,10 +6,11 @@
   preview's text appearing in the page, both on the browser's clock. The target
   alternates between the paper path's end and 1 cm beside it, so each drag plans
   the paper's 9 waypoints from the start. Side by side: the planner with `--solver
-  sqp` (ours) and `--solver ipopt`.
-- State → browser: how many times a second the live status text changes in the
-  page while a plan executes (the bridge publishes state at 100 Hz; the app draws
-  at 25 Hz).
+  sqp` (ours) and `--solver ipopt`, and ours in a page at half resolution
+  (`?fixedDpr=0.5`, viser's option for a browser without a GPU).
+- State → browser: while a plan executes, how many of the app's batches with the
+  live status arrive a second (the bridge publishes state at 100 Hz; the app draws
+  at 25 Hz), and how many times a second the status text changes in the page.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import zstandard
 
 from benchmarks.markdown import write_section
 from glovebox import schema
@@ -47,7 +49,13 @@ WATCH = """() => {
 }"""
 
 
-def run(solver: str, drags: int, tmp: Path) -> dict:
+def _metadata(frame: bytes) -> bytes:
+    """The msgpack part of one of viser's websocket frames: [8-byte size, 8-byte zstd size, zstd bytes, buffers]."""
+    size, packed = int.from_bytes(frame[:8], "little"), int.from_bytes(frame[8:16], "little")
+    return zstandard.ZstdDecompressor().decompress(frame[16 : 16 + packed], max_output_size=size)
+
+
+def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
     from playwright.sync_api import sync_playwright
 
     scene = load_scene("paper")
@@ -70,9 +78,14 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
             page = browser.new_page(viewport=VIEW)
-            frames = []  # websocket messages from the app's server, by arrival
-            page.on("websocket", lambda ws: ws.on("framereceived", lambda _f: frames.append(time.monotonic())))
-            wait_for(lambda: goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+            frames = []  # arrivals of the app's batches that carry the live status (one per refresh)
+
+            def on_frame(payload) -> None:
+                if isinstance(payload, bytes) and b"bridge state" in _metadata(payload):
+                    frames.append(time.monotonic())
+
+            page.on("websocket", lambda ws: ws.on("framereceived", on_frame))
+            wait_for(lambda: goto(page, f"http://127.0.0.1:{port}/{query}"), 60, "the GUI")
             page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
             time.sleep(1.5)
             page.evaluate(WATCH)
@@ -105,6 +118,7 @@ def run(solver: str, drags: int, tmp: Path) -> dict:
         log.close()
     return {
         "solver": solver,
+        "query": query,
         "latency": np.array(latency),
         "live_hz": live,
         "ws_hz": ws_hz,
@@ -118,29 +132,34 @@ def main() -> None:
     ap.add_argument("--drags", type=int, default=10)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        rows = [run(solver, args.drags, Path(d)) for solver in ("sqp", "ipopt")]
+        # the alternative for a browser without a GPU: viser's own URL option, drawing at half resolution
+        runs = (("sqp", ""), ("sqp", "?fixedDpr=0.5"), ("ipopt", ""))
+        rows = [run(solver, args.drags, Path(d), query) for solver, query in runs]
     lines = [
         f"`python -m benchmarks.gui --drags {args.drags}`, {time.strftime('%Y-%m-%d')}. Headless Chromium (software WebGL),",
         "`glovebox up` with the paper scene; each drag plans the paper's 9 waypoints from the start.",
         "",
-        "| planner | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
+        "| planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
-        "| server → browser messages (1/s) | status text updates in the page (1/s) | browser frames (1/s) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| live status batches on the wire (1/s) | status text updates in the page (1/s) | browser frames (1/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
         a, b, c = r["parts"]
-        cells = [f"`--solver {r['solver']}`", *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c))]
+        page = f"`{r['query']}`" if r["query"] else "default"
+        cells = [f"`--solver {r['solver']}`", page, *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c))]
         lines.append("| " + " | ".join([*cells, f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}"]) + " |")
-    sqp, ipopt = (np.median(r["latency"]) for r in rows)
+    ours, half, ipopt = rows
+    sqp = np.median(ours["latency"])
     lines += [
         "",
-        f"Median ratio ipopt/sqp: {ipopt / sqp:.1f}x. Target: release → preview <= 100 ms: "
+        f"Median ratio ipopt/sqp: {np.median(ipopt['latency']) / sqp:.1f}x. Target: release → preview <= 100 ms: "
         + ("met" if sqp <= 100 else f"**not met** ({sqp:.0f} ms)")
-        + f"; state → browser >= 20 Hz: {'met' if rows[0]['ws_hz'] >= 20 else '**not met**'} on the wire "
-        + f"({rows[0]['ws_hz']:.0f}/s), {'met' if rows[0]['live_hz'] >= 20 else '**not met**'} on screen "
-        + f"({rows[0]['live_hz']:.1f}/s: the page draws {rows[0]['fps']:.0f} frames/s with software WebGL).",
+        + f"; state → browser >= 20 Hz: {'met' if ours['ws_hz'] >= 20 else '**not met**'} on the wire "
+        + f"({ours['ws_hz']:.0f}/s), {'met' if ours['live_hz'] >= 20 else '**not met**'} on screen "
+        + f"({ours['live_hz']:.1f}/s: the page draws {ours['fps']:.0f} frames/s with software WebGL; "
+        + f"{half['live_hz']:.1f}/s at half resolution, {half['live_hz'] / ours['live_hz']:.1f}x).",
     ]
     text = "\n".join(lines)
     print(text)
