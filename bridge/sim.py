@@ -10,7 +10,8 @@ Each step is a static equilibrium:
       τ − N_S τ_h = J_Sᵀ f_S,  f_S ≥ 0 along each edge's normal,
 
   solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge, with
-  N_S taken over those that end up loaded.
+  N_S taken over those that end up loaded; a torque that is exactly τ_h (S = ∅)
+  loads no edge, touched or not.
 
 Rigid quasi-static contact is statically indeterminate; this closure is the paper's
 own controller model, so a nominal run reproduces the plan and any divergence comes
@@ -33,6 +34,8 @@ from planner.scene import Scene
 
 #: a link within this of an edge touches it and may push on it (m)
 CONTACT_TOLERANCE = 2e-3
+#: relative residual under which a torque is read as Eq. 10 exactly (float64 round-off)
+EXACT = 1e-9
 
 
 class SimRobot:
@@ -76,6 +79,11 @@ class SimRobot:
         tau_h = torque.object_torque(hand_jacobians(self.robot, self.scene, data), h_c)
         unit = supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
         gamma = np.zeros(len(self.candidates))
+        if np.linalg.norm(self.tau - tau_h) <= EXACT * (1.0 + np.linalg.norm(self.tau)):
+            # τ = τ_h: Eq. 10 with no support at all, as the controller commands before the
+            # first contact. A touching link then carries nothing; N_S over it would have
+            # its edge take the part of the bar's load along its normal, (J_Sᵀ)⁺τ_h
+            return gamma, unit, points, h_c
         loaded = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
         for _ in range(len(self.candidates) + 1):  # drop unloaded supports from N_S until the set settles
             if not loaded:
