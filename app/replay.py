@@ -21,7 +21,6 @@ from planner.errors import GloveboxError
 from planner.grasp import initial_configuration
 from planner.model import load_robot
 from planner.nlp import arm_height, candidates_for
-from planner.scene import load_scene
 
 #: the timeline's refresh while playing (Hz)
 PLAY_HZ = 25.0
@@ -102,11 +101,18 @@ class Timeline:
             self.events.append(f"{t:7.2f} s  fault: {m.fault}")
 
 
-def replay(path: Path, host: str, port: int, stop: threading.Event, ready: threading.Event | None = None) -> int:
+def replay(
+    path: Path,
+    host: str,
+    port: int,
+    stop: threading.Event,
+    ready: threading.Event | None = None,
+    scene_name: str | None = None,
+) -> int:
     if not path.is_file():
         raise GloveboxError(f"{path}: no such recording")
     records = list(recording.read(path))
-    scene = load_scene("paper")
+    scene = recording.scene_of(path, scene_name)
     robot = load_robot(scene.robot)
     candidates = candidates_for(robot, scene, initial_configuration(robot, scene))
     tl = Timeline(records, robot, candidates)

@@ -11,6 +11,7 @@ from pathlib import Path
 from planner.errors import GloveboxError
 
 DEFAULT_PREFIX = "glovebox/valkyrie"
+RECORDED_SCENE = "scene name or .toml path (default: the scene attached to the recording)"
 
 
 def _plan(args) -> int:
@@ -108,20 +109,22 @@ def _record(args) -> int:
     from glovebox.record import RecordConfig, Recorder
     from glovebox.session import ROUTER
 
-    cfg = RecordConfig(endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, out=Path(args.out))
+    cfg = RecordConfig(
+        endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, out=Path(args.out), scene=args.scene
+    )
     return _until_signal(Recorder(cfg).run)
 
 
 def _replay(args) -> int:
     from app.replay import replay
 
-    return _until_signal(lambda stop: replay(Path(args.file), args.host, args.port, stop))
+    return _until_signal(lambda stop: replay(Path(args.file), args.host, args.port, stop, scene_name=args.scene))
 
 
 def _report(args) -> int:
     from glovebox.session_report import report
 
-    print(report(Path(args.file), Path(args.out)))
+    print(report(Path(args.file), Path(args.out), args.scene))
     return 0
 
 
@@ -203,17 +206,20 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("record", help="record every message under the prefix into recordings/*.mcap")
     _zenoh_args(p)
     p.add_argument("--out", default="recordings", help="directory for the MCAP files (default %(default)s)")
+    p.add_argument("--scene", default="paper", help="the session's scene, attached to the file (default %(default)s)")
     p.set_defaults(run=_record)
 
     p = sub.add_parser("replay", help="open the GUI on a recording: no robot, no planner, no commands")
     p.add_argument("file", help="an MCAP file written by glovebox record")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8080)
+    p.add_argument("--scene", help=RECORDED_SCENE)
     p.set_defaults(run=_replay)
 
     p = sub.add_parser("report", help="the paper's figures and a summary of an executed motion, from a recording")
     p.add_argument("file", help="an MCAP file written by glovebox record")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--scene", help=RECORDED_SCENE)
     p.set_defaults(run=_report)
 
     p = sub.add_parser("up", help="start bridge, planner and GUI on 127.0.0.1; Ctrl-C stops them all")

@@ -24,6 +24,7 @@ from glovebox import recording, schema
 from glovebox.realtime import prompt_callbacks
 from glovebox.schema import Keys, WireError
 from glovebox.session import Endpoints, open_session
+from planner.scene import load_scene
 
 FLUSH_S = 0.5
 #: compressed chunks are closed at this size, or by the flush timer, whichever comes first
@@ -36,16 +37,19 @@ class RecordConfig:
     prefix: str = "glovebox/valkyrie"
     out: Path = Path("recordings")
     flush_s: float = FLUSH_S
+    scene: str = "paper"  # attached to the file as it is now, for replay and report
 
 
 class McapLog:
     """The MCAP file: one JSON channel per topic, each with its JSON schema."""
 
-    def __init__(self, path: Path, metadata: dict[str, str]):
+    def __init__(self, path: Path, metadata: dict[str, str], scene: Path):
         self.file = open(path, "wb")
         self.writer = Writer(self.file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         self.writer.start(profile="", library="glovebox record")
-        self.writer.add_metadata("session", metadata)
+        self.writer.add_metadata("session", {**metadata, "scene": str(scene)})
+        now = time.time_ns()
+        self.writer.add_attachment(now, now, recording.SCENE_ATTACHMENT, "application/toml", scene.read_bytes())
         self.channels = {}
         for topic, cls in (recording.TOPICS | recording.EXTRA).items():
             sid = self.writer.register_schema(
@@ -106,7 +110,7 @@ class Recorder:
         self.cfg.out.mkdir(parents=True, exist_ok=True)
         path = self.cfg.out / f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.mcap"
         meta = {"prefix": self.cfg.prefix, "host": socket.gethostname(), "started_ns": str(time.time_ns())}
-        log = McapLog(path, meta)
+        log = McapLog(path, meta, load_scene(self.cfg.scene).path)  # a bad scene is an error before the file
         print(f"record: writing {path}", flush=True)
         prompt_callbacks()  # the Zenoh callbacks must keep up, or the router waits on this link
         try:

@@ -6,11 +6,16 @@ the bridge reports) and `/undecodable` (payloads that were not a message, kept a
 they came). Messages are JSON with a JSON schema, so Foxglove can plot any field:
 the wire's float64 byte arrays become flat lists of numbers (`zmp[1]`,
 `contact_forces[3]`). `decode` turns a record back into the wire's Struct.
+
+The scene the session ran (its TOML file, as it was) is attached as `scene.toml`, so
+a replay or a report draws and checks against the glovebox that was, not the one on
+disk today.
 """
 
 from __future__ import annotations
 
 import base64
+import tomllib
 import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,9 +24,15 @@ from pathlib import Path
 import msgspec
 import numpy as np
 from mcap.reader import make_reader
+from mcap.records import Attachment
 from mcap.stream_reader import StreamReader
 
 from glovebox import schema
+from planner.errors import GloveboxError
+from planner.scene import Scene, SceneError, load_scene, parse_scene
+
+#: the attachment holding the session's scene file
+SCENE_ATTACHMENT = "scene.toml"
 
 #: MCAP topic of each wire message, by the key it travels on
 TOPICS: dict[str, type[schema.Message]] = {
@@ -131,6 +142,37 @@ class Record:
     topic: str  # without the slash
     log_ns: int  # when the recorder received it
     message: object  # the wire Struct (or Alive / Fault / Undecodable)
+
+
+class RecordingError(GloveboxError):
+    """A recording that cannot be read, or says too little for what was asked."""
+
+
+def scene_of(path: str | Path, override: str | None = None) -> Scene:
+    """The scene a recording was made with, or the scene `override` names.
+
+    Eq.-level checks (the report's, the replay's drawing) need the glovebox that was:
+    a recording without the attachment (recorded before it was written) needs the
+    override, never a silent guess.
+    """
+    if override is not None:
+        return load_scene(override)
+    found = None
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Attachment) and rec.name == SCENE_ATTACHMENT:
+                    found = rec
+                    break
+        except Exception:  # a cut file: the attachment, written first, is before the cut
+            pass
+    if found is None:
+        raise RecordingError(f"{path}: the recording carries no {SCENE_ATTACHMENT}; name its scene with --scene")
+    try:
+        data = tomllib.loads(found.data.decode())
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise SceneError(f"{path}: its {SCENE_ATTACHMENT} is not valid TOML: {exc}") from None
+    return parse_scene(data, Path(Path(path).name) / SCENE_ATTACHMENT)  # named as inside the recording
 
 
 def read(path: str | Path) -> Iterator[Record]:

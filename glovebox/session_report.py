@@ -17,17 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from glovebox import recording, schema
-from planner.errors import GloveboxError
+from glovebox.recording import RecordingError
 from planner.grasp import initial_configuration
 from planner.model import REPO_ROOT, load_robot
 from planner.nlp import candidates_for
 from planner.plan import Checker
 from planner.report import figures
-from planner.scene import load_scene
-
-
-class RecordingError(GloveboxError):
-    """A recording that does not hold what the report needs."""
 
 
 def _motion(records: list[recording.Record]):
@@ -62,11 +57,12 @@ def _samples(states: list[recording.Record]) -> list[recording.Record]:
     return out
 
 
-def report(path: Path, out: Path, scene_name: str = "paper") -> str:
+def report(path: Path, out: Path, scene_name: str | None = None) -> str:
+    """The figures and summary of a recording, checked against its own scene (or `scene_name`)."""
     records = list(recording.read(path))
     if not records:
         raise RecordingError(f"{path}: no message could be read")
-    scene = load_scene(scene_name)
+    scene = recording.scene_of(path, scene_name)
     robot = load_robot(scene.robot)
     candidates = candidates_for(robot, scene, initial_configuration(robot, scene))
     checker = Checker(robot, scene, candidates)

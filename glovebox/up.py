@@ -80,6 +80,7 @@ def up(args) -> int:
         _wait_listening(args.router, procs["bridge"], READY_S)
         if not args.no_record:  # before the others, so it misses nothing they say
             record = [*base, "record", "--prefix", args.prefix, "--connect", args.router, "--out", args.recordings]
+            record += ["--scene", args.scene]
             procs["recorder"] = subprocess.Popen(record)
         procs["planner"] = subprocess.Popen(planner)
         procs["app"] = subprocess.Popen(app)

@@ -7,10 +7,15 @@ import time
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import Writer
 
 from app.replay import Refuse, Timeline, replay
 from glovebox import recording, schema
+from glovebox.cli import main
+from glovebox.record import McapLog
+from glovebox.recording import RecordingError
 from glovebox.session_report import report
+from planner.scene import SCENES, load_scene
 from tests.stack import Stack, free_port, wait_for
 
 TARGET = [0.0, 1.02]
@@ -151,3 +156,38 @@ def test_a_recorder_killed_by_sigkill_leaves_a_readable_file(tmp_path):
     seqs = [r.message.seq for r in recording.read(path) if r.topic == "state"]
     assert seqs and max(seqs) >= seq_then  # at most the last second is lost
     assert seqs == sorted(seqs)
+    assert recording.scene_of(path).safe_radius == load_scene("paper").safe_radius  # written before the cut
+
+
+def test_the_recording_carries_its_scene(recorded):
+    path, _, _ = recorded
+    scene, paper = recording.scene_of(path), load_scene("paper")
+    assert scene.safe_radius == paper.safe_radius
+    np.testing.assert_array_equal(scene.support_polygon, paper.support_polygon)
+    assert scene.ports == paper.ports
+
+
+def test_the_scene_is_kept_as_it_was_when_recorded(tmp_path):
+    edited = tmp_path / "edited.toml"
+    edited.write_text((SCENES / "paper.toml").read_text().replace("safe_radius = 0.15", "safe_radius = 0.12"))
+    McapLog(tmp_path / "a.mcap", {}, edited).close()
+    edited.write_text("not a scene any more")  # what is on disk now does not matter
+    assert recording.scene_of(tmp_path / "a.mcap").safe_radius == 0.12
+
+
+def test_a_recording_without_a_scene_needs_one_named(tmp_path):
+    path = tmp_path / "old.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        w.finish()
+    with pytest.raises(RecordingError, match="carries no scene.toml; name its scene with --scene"):
+        recording.scene_of(path)
+    assert recording.scene_of(path, "paper").safe_radius == load_scene("paper").safe_radius
+
+
+def test_a_bad_scene_stops_the_recorder_before_any_file(tmp_path, capsys):
+    out = tmp_path / "rec"
+    assert main(["record", "--scene", "no_such_scene", "--out", str(out), "--connect", "tcp/127.0.0.1:9"]) == 2
+    assert "scene 'no_such_scene' not found" in capsys.readouterr().err
+    assert not list(out.glob("*.mcap"))
