@@ -68,6 +68,18 @@ def _px(width: float) -> dict:
     return dict(thickness=width, thickness_units="screen")
 
 
+def _plot(gui, title: str, series: list[tuple[str, dict]]):
+    """A uPlot against time in seconds, with one line per (label, style)."""
+    x = np.zeros(1)
+    return gui.add_uplot(
+        data=(x, *[x] * len(series)),
+        series=(viser.uplot.Series(label="t (s)"), *[viser.uplot.Series(label=lab, **kw) for lab, kw in series]),
+        scales={"x": viser.uplot.Scale(time=False)},
+        title=title,
+        aspect=2.0,
+    )
+
+
 def _floor(xy) -> np.ndarray:
     return np.array([xy[0], xy[1], FLOOR_Z])
 
@@ -175,39 +187,22 @@ class Gui:
             self.step = g.add_slider("Step", min=0, max=1, step=1, initial_value=0, disabled=True)
             self.preview_text = g.add_markdown("_no preview: drag the target and release it_")
         with g.add_folder("Live"):
-            x = np.zeros(1)
-            arms = self.sup.arms
-            self.plot_force = g.add_uplot(
-                data=(x, *[x] * len(arms)),
-                series=(
-                    viser.uplot.Series(label="t (s)"),
-                    *[viser.uplot.Series(label=f"‖f_S‖ {a} (N)", stroke=c) for a, c in zip(arms, ("blue", "red"))],
-                ),
-                scales={"x": viser.uplot.Scale(time=False)},
-                title="support force per arm",
-                aspect=2.0,
+            colors = ("blue", "red")
+            self.plot_force = _plot(
+                g, "support force per arm", [(f"‖f_S‖ {a} (N)", dict(stroke=c)) for a, c in zip(self.sup.arms, colors)]
             )
-            self.plot_tau = g.add_uplot(
-                data=(x, x, x),
-                series=(
-                    viser.uplot.Series(label="t (s)"),
-                    viser.uplot.Series(label="‖τ‖ (N·m)", stroke="black"),
-                    viser.uplot.Series(label="limit: ‖τ‖ at which a joint saturates", stroke="red", dash=(6, 4)),
-                ),
-                scales={"x": viser.uplot.Scale(time=False)},
-                title="joint torque",
-                aspect=2.0,
+            self.plot_tau = _plot(
+                g,
+                "joint torque",
+                [
+                    ("‖τ‖ (N·m)", dict(stroke="black")),
+                    ("limit: ‖τ‖ at which a joint saturates", dict(stroke="red", dash=(6, 4))),
+                ],
             )
-            self.plot_zmp = g.add_uplot(
-                data=(x, x, x),
-                series=(
-                    viser.uplot.Series(label="t (s)"),
-                    viser.uplot.Series(label="|ZMP − centre| (m)", stroke="green"),
-                    viser.uplot.Series(label="r_s", stroke="red", dash=(6, 4)),
-                ),
-                scales={"x": viser.uplot.Scale(time=False)},
-                title="ZMP distance from the centre",
-                aspect=2.0,
+            self.plot_zmp = _plot(
+                g,
+                "ZMP distance from the centre",
+                [("|ZMP − centre| (m)", dict(stroke="green")), ("r_s", dict(stroke="red", dash=(6, 4)))],
             )
 
     # -- callbacks (viser's thread pool): every click is checked here, not trusted -------

@@ -195,6 +195,21 @@ class Guard:
                 self.mode, self.approved = Mode.IDLE, None
             return Decision(True, q=q_des, tau=tau, clamped=self.clamped, final=self.mode == Mode.IDLE)
 
+    def snapshot(self) -> dict:
+        """The guard's fields of a State (glovebox.schema.State), read as one under the lock."""
+        with self.lock:
+            return dict(
+                mode=self.mode.value,
+                mode_since_ns=self.mode_since_ns,
+                plan_id=self.approved.plan_id if self.approved else "",
+                phase=self.last_phase,
+                fault=self.fault,
+                clamped=list(self.clamped),
+                accepted=self.accepted,
+                rejected=self.rejected,
+                last_reject=self.last_reject,
+            )
+
     # -- events that stop motion --------------------------------------------
     def tick(self, now_ns: int) -> str:
         """The watchdog; returns the new fault, or "" when nothing changed."""

@@ -217,20 +217,11 @@ class Bridge:
         mode it is published with: the final command's IDLE never goes out with the
         configuration from before that command.
         """
-        g = self.guard
-        with g.lock:
-            mode = g.mode.value
-            since = g.mode_since_ns
-            plan_id = g.approved.plan_id if g.approved else ""
-            phase, fault, clamped = g.last_phase, g.fault, list(g.clamped)
-            accepted, rejected, last_reject = g.accepted, g.rejected, g.last_reject
+        guarded = self.guard.snapshot()
         m = self._measure()
         msg = schema.State(
             seq=self.state_seq,
             stamp_ns=time.time_ns(),
-            mode=mode,
-            mode_since_ns=since,
-            plan_id=plan_id,
             q=schema.pack(m.q),
             tau=schema.pack(m.tau),
             contact_forces=schema.pack(m.contact_forces),
@@ -241,12 +232,7 @@ class Bridge:
             zmp_distance=float(np.linalg.norm(m.zmp - self.scene.zmp_desired)),
             object=schema.pack(m.object),
             hands=schema.pack(m.hands),
-            phase=phase,
-            fault=fault,
-            clamped=clamped,
-            accepted=accepted,
-            rejected=rejected,
-            last_reject=last_reject,
+            **guarded,
         )
         self.state_seq += 1
         self.state_pub.put(schema.encode(msg))
