@@ -11,7 +11,8 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
-from typing import Protocol
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import viser
@@ -19,10 +20,13 @@ import viser.uplot
 import yourdfpy
 from viser.extras import ViserUrdf
 
+from app.palette import BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
 from app.supervisor import Supervisor
-from glovebox import schema
-from planner.controller import ACTIVE_FORCE
 from planner.scene import Scene
+from wire import schema
+
+if TYPE_CHECKING:
+    from planner.contact import Candidate
 
 #: the camera every browser starts with: behind and above the robot, looking into the glovebox
 CAMERA_POSITION = (0.7, -1.1, 2.7)
@@ -30,6 +34,8 @@ CAMERA_LOOK_AT = (0.0, 0.45, 0.55)
 CAMERA_FOV = 0.9  # rad, vertical
 #: support-force arrows: metres per newton
 ARROW_SCALE = 0.005
+#: a support is drawn (arrow, label, lit edge) above this force: its arrow would be under 0.05 mm
+SHOWN_FORCE = 0.01  # N
 TRAIL = 40
 #: the target gizmo's size (m); its plane handle sits at (¼, ¼) of it from the centre
 GIZMO_SCALE = 0.3
@@ -39,8 +45,6 @@ PLOT_EVERY = 5
 #: s between the panel's batch and the scene's, so viser sends them as two
 BATCH_GAP_S = 0.002
 FLOOR_Z = 0.002
-
-GREEN, RED, GREY, BLUE = (30, 170, 60), (220, 40, 40), (150, 150, 150), (60, 120, 230)
 
 
 class Actions(Protocol):
@@ -90,7 +94,7 @@ class Gui:
         server: viser.ViserServer,
         scene: Scene,
         urdf_path,
-        candidates,
+        candidates: Sequence[Candidate],
         arm_z: float,
         sup: Supervisor,
         actions: Actions,
@@ -133,18 +137,19 @@ class Gui:
         self.ghost_root = s.add_frame("/ghost", show_axes=False, visible=False)
         # the wall, drawn as its outline and the two ports' rims at the arm plane
         z, y = self.arm_z, sc.wall_y
-        wall = np.array([[-0.8, y, 0.6], [0.8, y, 0.6], [0.8, y, 1.6], [-0.8, y, 1.6]])
-        s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), (90, 90, 90), **_px(3))
+        (x0, x1), (z0, z1) = sc.wall_x, sc.wall_z
+        wall = np.array([[x0, y, z0], [x1, y, z0], [x1, y, z1], [x0, y, z1]])
+        s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), WALL, **_px(3))
         for name, port in sc.ports.items():
             a = np.linspace(0, 2 * np.pi, 65)
             ring = np.column_stack([port.center_x + port.radius * np.cos(a), np.full(65, y), z + port.radius * np.sin(a)])
-            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), (60, 60, 60), **_px(2))
+            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), RIM, **_px(2))
         self.candidate_marks = [
             s.add_icosphere(f"/glovebox/edges/{i}", radius=0.012, color=GREY, position=c.env_point)
             for i, c in enumerate(self.candidates)
         ]
         # floor overlays
-        s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), (40, 40, 40), **_px(2))
+        s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), OUTLINE, **_px(2))
         s.add_line_segments("/floor/safe_circle", circle(sc.zmp_desired, sc.safe_radius, FLOOR_Z), GREEN, **_px(2))
         self.zmp = s.add_icosphere("/floor/zmp", radius=0.018, color=GREEN, position=_floor(sc.zmp_desired))
         self.fzmp = s.add_icosphere("/floor/fzmp", radius=0.018, color=RED, position=_floor(sc.zmp_desired))
@@ -153,11 +158,9 @@ class Gui:
         self.ghost_zmp = s.add_icosphere("/floor/preview_zmp", radius=0.014, color=GREEN, opacity=0.4, visible=False)
         self.ghost_fzmp = s.add_icosphere("/floor/preview_fzmp", radius=0.014, color=RED, opacity=0.4, visible=False)
         # the bar, live and previewed, and the force arrows
-        self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), (200, 120, 30), **_px(8))
-        self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), (120, 160, 255), **_px(6), visible=False)
-        self.arrows = s.add_arrows(
-            "/forces", np.zeros((1, 2, 3)), (230, 80, 20), shaft_radius=0.006, head_radius=0.014, head_length=0.03
-        )
+        self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), BAR, **_px(8))
+        self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), GHOST_BAR, **_px(6), visible=False)
+        self.arrows = s.add_arrows("/forces", np.zeros((1, 2, 3)), FORCE, shaft_radius=0.006, head_radius=0.014, head_length=0.03)
         self.labels = [s.add_label(f"/forces/label{i}", "", position=c.env_point) for i, c in enumerate(self.candidates)]
         # the target gizmo: dragged only in the horizontal plane at the arm height
         start = np.array([*sc.object_start, z])
@@ -329,9 +332,9 @@ class Gui:
             t = self.trails[key]
             t.append(_floor(xy))
             trail.points = np.array(t)
-        active = live.gamma > ACTIVE_FORCE
+        active = live.gamma > SHOWN_FORCE
         for mark, on in zip(self.candidate_marks, active):
-            mark.color = (255, 140, 0) if on else GREY
+            mark.color = ORANGE if on else GREY
         pts = [[p, p + ARROW_SCALE * f] for p, f, on in zip(live.contact_points, live.contact_forces, active) if on]
         self.arrows.visible = bool(pts)
         if pts:
@@ -364,7 +367,7 @@ class Gui:
         k = int(self.step.value)
         c = self.scene.zmp_desired
         head = "feasible" if p.feasible else "**NOT feasible**: " + self.sup.failure_text()
-        forces = ", ".join(f"{c.name.split('/')[0]} {g:.1f} N" for c, g in zip(self.candidates, p.gamma[k]) if g > ACTIVE_FORCE)
+        forces = ", ".join(f"{c.name.split('/')[0]} {g:.1f} N" for c, g in zip(self.candidates, p.gamma[k]) if g > SHOWN_FORCE)
         self.preview_text.content = (
             f"Plan `{p.plan_id}`: {head}\n\nStep {k}/{len(p.q) - 1} ({p.status[k]}): "
             f"ZMP {np.linalg.norm(p.zmp[k] - c):.3f} m, FZMP {np.linalg.norm(p.fzmp[k] - c):.3f} m from the centre; "

@@ -13,14 +13,12 @@ import threading
 import time
 from pathlib import Path
 
+from app.errors import AppError
 from app.gui import Gui
 from app.service import start_server
 from app.supervisor import Supervisor
-from glovebox import recording
-from planner.errors import GloveboxError
-from planner.grasp import initial_configuration
-from planner.model import load_robot
-from planner.nlp import arm_height, candidates_for
+from planner.world import load_world
+from records import recording
 
 #: the timeline's refresh while playing (Hz)
 PLAY_HZ = 25.0
@@ -32,7 +30,7 @@ class Refuse:
     """Actions for a replay: there is no robot to command."""
 
     def send_goal(self, goal) -> None:
-        raise GloveboxError("replay: no goals are sent")
+        raise AppError("replay: no goals are sent")
 
     def approve(self, plan_id: str, who: str) -> tuple[bool, str]:
         return False, "replay: nothing can be approved"
@@ -50,7 +48,7 @@ class Timeline:
     def __init__(self, records: list[recording.Record], robot, candidates):
         self.records = [r for r in records if r.topic in SHOWN]
         if not self.records:
-            raise GloveboxError("the recording holds no state, plan or event to show")
+            raise AppError("the recording holds no state, plan or event to show")
         self.t0 = self.records[0].log_ns
         self.times = [(r.log_ns - self.t0) / 1e9 for r in self.records]
         self.commands = sum(r.topic == "cmd" for r in records)
@@ -110,15 +108,14 @@ def replay(
     scene_name: str | None = None,
 ) -> int:
     if not path.is_file():
-        raise GloveboxError(f"{path}: no such recording")
+        raise AppError(f"{path}: no such recording")
     records = list(recording.read(path))
-    scene = recording.scene_of(path, scene_name)
-    robot = load_robot(scene.robot)
-    candidates = candidates_for(robot, scene, initial_configuration(robot, scene))
+    world = load_world(recording.scene_of(path, scene_name))
+    scene, robot, candidates = world.scene, world.robot, world.candidates
     tl = Timeline(records, robot, candidates)
     server = start_server(host, port)
     try:
-        gui = Gui(server, scene, robot.urdf, candidates, arm_height(robot), tl.sup, Refuse(), controls=False)
+        gui = Gui(server, scene, robot.urdf, candidates, robot.arm_height, tl.sup, Refuse(), controls=False)
         g = server.gui
         with g.add_folder("Replay", order=-1):
             g.add_markdown(f"**{path.name}**: {len(records)} messages ({tl.commands} commands), {tl.duration:.1f} s")

@@ -9,47 +9,39 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from contextlib import ExitStack
 
 import viser
 import zenoh
 
+from app.config import AppConfig
 from app.gui import Gui
 from app.supervisor import Supervisor
-from glovebox import schema
-from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, SessionError, check_free, open_session
-from planner.errors import GloveboxError
-from planner.grasp import initial_configuration
-from planner.model import load_robot
-from planner.nlp import arm_height, candidates_for
-from planner.scene import load_scene
+from planner.errors import PlannerError
+from planner.world import load_world
+from wire import schema
+from wire.errors import SessionError, WireError
+from wire.keys import Keys
+from wire.session import check_free, encoding, open_session
 
 REFRESH_HZ = 25.0
 APPROVE_TIMEOUT_S = 2.0
 
 
-@dataclass(frozen=True)
-class AppConfig:
-    endpoints: Endpoints
-    prefix: str = "glovebox/valkyrie"
-    scene: str = "paper"
-    host: str = "127.0.0.1"
-    port: int = 8080
-
-
 class ZenohActions:
     """What the GUI sends, over the app's one session."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys):
+    def __init__(self, session: zenoh.Session, keys: Keys, owned: ExitStack):
         self.session, self.keys = session, keys
-        self.goal_pub = session.declare_publisher(keys.goal, encoding=schema.encoding(schema.Goal))
-        self.abort_pub = session.declare_publisher(
-            keys.abort,
-            encoding=schema.encoding(schema.Abort),
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            priority=zenoh.Priority.REAL_TIME,
-            express=True,
+        self.goal_pub = owned.enter_context(session.declare_publisher(keys.goal, encoding=encoding(schema.Goal)))
+        self.abort_pub = owned.enter_context(
+            session.declare_publisher(
+                keys.abort,
+                encoding=encoding(schema.Abort),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
         )
 
     def send_goal(self, goal: schema.Goal) -> None:
@@ -86,13 +78,12 @@ def start_server(host: str, port: int) -> viser.ViserServer:
 
 
 class App:
-    def __init__(self, cfg: AppConfig):
+    def __init__(self, cfg: AppConfig = AppConfig()):
         self.cfg = cfg
         self.keys = Keys(cfg.prefix)
-        self.scene = load_scene(cfg.scene)
-        robot = load_robot(self.scene.robot)
-        self.candidates = candidates_for(robot, self.scene, initial_configuration(robot, self.scene))
-        self.robot = robot
+        self.world = load_world(cfg.scene)
+        self.scene, self.robot, self.candidates = self.world.scene, self.world.robot, self.world.candidates
+        robot = self.robot
         self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit)
         self.dirty = threading.Event()
 
@@ -100,7 +91,7 @@ class App:
         def cb(sample: zenoh.Sample) -> None:
             try:
                 into(schema.decode(cls, sample.payload.to_bytes()))
-            except (WireError, GloveboxError) as exc:
+            except (WireError, PlannerError) as exc:
                 print(f"app: ignored a {cls.SCHEMA}: {exc}", file=sys.stderr, flush=True)
 
         return cb
@@ -114,40 +105,26 @@ class App:
 
     def run(self, stop: threading.Event) -> None:
         k = self.keys
-        server = start_server(self.cfg.host, self.cfg.port)
-        try:
-            with open_session(self.cfg.endpoints) as session:
-                gui = Gui(
-                    server,
-                    self.scene,
-                    self.robot.urdf,
-                    self.candidates,
-                    arm_height(self.robot),
-                    self.sup,
-                    ZenohActions(session, k),
-                )
-                subs = [
-                    session.declare_subscriber(k.state, self._store(schema.State, self.sup.on_state)),
-                    session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)),
-                    session.declare_subscriber(k.status, self._store(schema.Status, self.sup.on_status)),
-                    session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True),
-                ]
-                token = session.liveliness().declare_token(k.alive("app"))
-                print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
-                try:
-                    # on a fixed schedule, so a refresh's own time does not lower the rate; a new
-                    # preview is drawn at once, between the ticks
-                    period, due = 1.0 / REFRESH_HZ, time.monotonic()
-                    while not stop.is_set():
-                        self.dirty.wait(max(0.0, due - time.monotonic()))
-                        self.dirty.clear()
-                        gui.refresh()
-                        now = time.monotonic()
-                        if now >= due:
-                            due = max(due + period, now)  # after a stall: one refresh at once, not the missed ones
-                finally:
-                    token.undeclare()
-                    for s in subs:
-                        s.undeclare()
-        finally:
-            server.stop()
+        with ExitStack() as owned:
+            server = start_server(self.cfg.host, self.cfg.port)
+            owned.callback(server.stop)
+            session = owned.enter_context(open_session(self.cfg.endpoints))
+            declare = owned.enter_context
+            actions = ZenohActions(session, k, owned)
+            gui = Gui(server, self.scene, self.robot.urdf, self.candidates, self.robot.arm_height, self.sup, actions)
+            declare(session.declare_subscriber(k.state, self._store(schema.State, self.sup.on_state)))
+            declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))
+            declare(session.declare_subscriber(k.status, self._store(schema.Status, self.sup.on_status)))
+            declare(session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True))
+            declare(session.liveliness().declare_token(k.alive("app")))
+            print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
+            # on a fixed schedule, so a refresh's own time does not lower the rate; a new
+            # preview is drawn at once, between the ticks
+            period, due = 1.0 / REFRESH_HZ, time.monotonic()
+            while not stop.is_set():
+                self.dirty.wait(max(0.0, due - time.monotonic()))
+                self.dirty.clear()
+                gui.refresh()
+                now = time.monotonic()
+                if now >= due:
+                    due = max(due + period, now)  # after a stall: one refresh at once, not the missed ones

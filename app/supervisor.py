@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glovebox import schema
+from app import palette
+from wire import schema
+from wire.schema import MOVING, STOPPED, Mode
 
 #: the live plots keep this many seconds, one sample every PLOT_PERIOD_S
 HISTORY_S = 30.0
@@ -80,7 +82,7 @@ class Preview:
 class Live:
     """The bridge's latest state, decoded."""
 
-    mode: str
+    mode: Mode
     q: np.ndarray
     tau: np.ndarray
     gamma: np.ndarray
@@ -175,7 +177,7 @@ class Supervisor:
             xy = np.asarray(xy, float).ravel()
             if xy.shape != (2,) or not np.all(np.isfinite(xy)):
                 return f"the target must be two finite numbers, got {xy.tolist()}"
-            if self.live is not None and self.live.mode in ("ARMED", "EXECUTING"):
+            if self.live is not None and self.live.mode in MOVING:
                 return "a plan is executing: wait for it, or abort it, before setting a new target"
             self.goal_id += 1
             self.goal, self.planning, self.preview = xy, True, None
@@ -209,7 +211,7 @@ class Supervisor:
                 return False, f"the preview is not feasible: {p.reason}"
             if p.plan_id == self.approved_id:
                 return False, f"plan {p.plan_id} was already approved: drag a new target"
-            if self.live is not None and self.live.mode not in ("IDLE", "HOLD"):
+            if self.live is not None and self.live.mode not in (Mode.IDLE, Mode.HOLD):
                 return False, f"the bridge is {self.live.mode}"
             return True, f"approve plan {p.plan_id}"
 
@@ -222,7 +224,7 @@ class Supervisor:
             refused = self._refuse_observer(client)
             if refused:
                 return False, refused
-            if self.live is None or self.live.mode not in ("HOLD", "ABORTED", "FAULT"):
+            if self.live is None or self.live.mode not in STOPPED:
                 return False, "nothing to reset"
             return True, "reset"
 
@@ -231,8 +233,8 @@ class Supervisor:
         with self.lock:
             p = self.preview
             if self.planning or p is None or p.goal_id != self.goal_id:
-                return (160, 160, 160)
-            return (40, 180, 80) if p.feasible else (220, 40, 40)
+                return palette.GREY
+            return palette.GREEN if p.feasible else palette.RED
 
     def failure_text(self) -> str:
         """Why the current goal is infeasible, naming the constraint; "" when it is not."""
@@ -271,10 +273,10 @@ class Supervisor:
 
     def view(self) -> View:
         with self.lock:
-            mode = self.live.mode if self.live else "IDLE"
-            if mode in ("ARMED", "EXECUTING"):
+            mode = self.live.mode if self.live else Mode.IDLE
+            if mode in MOVING:
                 return View.EXECUTING
-            if mode in ("HOLD", "ABORTED", "FAULT"):
+            if mode in STOPPED:
                 return View(mode)
             if self.planning:
                 return View.PLANNING

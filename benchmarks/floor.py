@@ -25,10 +25,10 @@ import numpy as np
 import zenoh
 
 from benchmarks.markdown import write_section
-from glovebox import schema
-from glovebox.realtime import cpus_awake, prompt_callbacks, realtime
-from glovebox.session import Endpoints, open_session
-from tests.stack import REPO, free_port
+from glovebox.harness import REPO, free_port
+from wire import schema
+from wire.realtime import cpus_awake, prompt_callbacks, realtime
+from wire.session import Endpoints, open_session
 
 KEY = "floor/cmd"
 
@@ -36,10 +36,12 @@ KEY = "floor/cmd"
 def publish(router: str, seconds: float, rate: float, awake: bool) -> None:
     prompt_callbacks()
     realtime("floor publisher")
-    with cpus_awake("floor publisher", awake), open_session(Endpoints("client", connect=(router,))) as s:
-        pub = s.declare_publisher(
-            KEY, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
-        )
+    qos = dict(congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True)
+    with (
+        cpus_awake("floor publisher", awake),
+        open_session(Endpoints.client(router)) as s,
+        s.declare_publisher(KEY, **qos) as pub,
+    ):
         q = schema.pack(np.zeros(8))
         t0, dt = time.perf_counter(), 1.0 / rate
         for seq in range(int(seconds * rate)):
@@ -60,8 +62,7 @@ def subscribe(router: str, out: Path, seconds: float, awake: bool) -> None:
         m = schema.decode(schema.Command, sample.payload.to_bytes())
         rows.append((m.seq, m.stamp_ns, now))
 
-    with cpus_awake("floor subscriber", awake), open_session(Endpoints("router", listen=(router,))) as s:
-        s.declare_subscriber(KEY, on)
+    with cpus_awake("floor subscriber", awake), open_session(Endpoints.router(router)) as s, s.declare_subscriber(KEY, on):
         time.sleep(seconds)
     np.save(out, np.array(rows, dtype=np.int64))
 

@@ -26,13 +26,11 @@ from pathlib import Path
 import numpy as np
 import zstandard
 
+from app.gui import GIZMO_SCALE
 from benchmarks.markdown import write_section
-from glovebox import schema
-from planner.model import load_robot
-from planner.nlp import arm_height
-from planner.scene import load_scene
-from tests.stack import REPO, free_port, goto, try_open, wait_for
-from tests.test_browser import FLAGS, VIEW, chromium, drag, pixel
+from glovebox.harness import FLAGS, REPO, VIEW, chromium, drag, free_port, goto, pixel, try_open, wait_for
+from planner.world import load_world
+from wire.keys import Keys
 
 WATCH = """() => {
   window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0;
@@ -58,8 +56,8 @@ def _metadata(frame: bytes) -> bytes:
 def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
     from playwright.sync_api import sync_playwright
 
-    scene = load_scene("paper")
-    z, off = arm_height(load_robot(scene.robot)), 0.3 / 4
+    world = load_world("paper")
+    scene, z, off = world.scene, world.robot.arm_height, GIZMO_SCALE / 4
     port = free_port()
     cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(port)]
     cmd += ["--recordings", str(tmp)]
@@ -72,7 +70,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
     stamps = {"goal": [], "plan": []}
     try:
         session = wait_for(lambda: try_open(router), 60, "the router")
-        keys = schema.Keys(prefix)
+        keys = Keys(prefix)
         for name in stamps:
             session.declare_subscriber(getattr(keys, name), lambda _s, name=name: stamps[name].append(time.time() * 1e3))
         with sync_playwright() as p:

@@ -8,7 +8,7 @@
   `solve_waypoint` (verification included); "solver" is its casadi calls alone;
 - "ipopt": casadi IPOPT with default options (bound relaxation off);
 - "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
-Success means the answer passes every check of `planner.plan.violations`.
+Success means the answer passes every check of `planner.check.violations`.
 Writes the table to BENCHMARKS.md.
 """
 
@@ -16,16 +16,26 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
 from benchmarks.markdown import write_section
-from planner.model import load_robot
+from planner.check import violations
 from planner.nlp import ContactNLP, Options
-from planner.plan import Planner, violations
-from planner.scene import load_scene
+from planner.plan import Planner
+from planner.world import load_world
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One SLSQP solve: its x (the NLP's layout), verdict and time (s)."""
+
+    x: np.ndarray
+    success: bool
+    seconds: float
 
 
 class Slsqp:
@@ -43,7 +53,7 @@ class Slsqp:
         nlp = self.nlp
         p = nlp.params(theta, desired)
         lbx, ubx = nlp.bounds(theta)
-        x0 = np.zeros(nlp.x.numel()) if warm is None else warm["x"]
+        x0 = np.zeros(nlp.x.numel()) if warm is None else warm.x
 
         def g(x):
             return np.asarray(self.g(x, p)[0]).ravel()
@@ -66,26 +76,26 @@ class Slsqp:
             method="SLSQP",
             options={"maxiter": 200, "ftol": 1e-10},
         )
-        return {"x": r.x, "success": bool(r.success), "seconds": time.perf_counter() - t0}
+        return Attempt(r.x, bool(r.success), time.perf_counter() - t0)
 
 
-def _check(planner, x, theta, desired, split) -> bool:
-    q, gamma, _ = split(x, theta)
-    ev = planner.checker.evaluate(q, gamma, desired)
-    return not violations(planner.robot, planner.scene, ev, gamma)
+def _check(planner, x, theta, desired) -> bool:
+    lay = planner.nlp.layout
+    ev = planner.checker.evaluate(lay.q(x, theta), lay.forces(x), desired)
+    return not violations(planner.robot, planner.scene, ev)
 
 
-def run_path(planner, solve, split, path):
+def run_path(planner, solve, path):
     times, solver, ok, theta, warm = [], [], [], planner.q_start.copy(), None
     t_plan = time.perf_counter()
     for desired in path:
         res, seconds, in_solver = solve(theta, desired, warm)
-        good = res is not None and _check(planner, res["x"], theta, desired, split)
+        good = res is not None and _check(planner, res.x, theta, desired)
         times.append(seconds)
         solver.append(in_solver)
         ok.append(good)
         if good:
-            theta, warm = split(res["x"], theta)[0], res
+            theta, warm = planner.nlp.layout.q(res.x, theta), res
     return times, solver, ok, time.perf_counter() - t_plan
 
 
@@ -94,10 +104,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--goals", type=int, default=200)
     args = ap.parse_args()
-    scene = load_scene("paper")
-    robot = load_robot(scene.robot)
-    planner = Planner(robot, scene, Options(solver="sqp"))
-    ipopt = ContactNLP(robot, scene, planner.candidates, Options(solver="ipopt"))
+    world = load_world("paper")
+    scene = world.scene
+    planner = Planner(world, Options(solver="sqp"))
+    ipopt = ContactNLP(world.robot, scene, planner.candidates, Options(solver="ipopt"))
     slsqp = Slsqp(planner.nlp)
 
     answered_by = []  # the planner's solver per solved waypoint: "sqp", or "ipopt" for the fallback
@@ -105,26 +115,25 @@ def main() -> None:
     def s_planner(theta, desired, warm):
         t0 = time.perf_counter()
         wp, res = planner.solve_waypoint(0, theta, desired, warm)
-        if wp.status == "solved":
+        if wp.solved:
             answered_by.append(wp.solver)
-        return (res if wp.status == "solved" else None), time.perf_counter() - t0, wp.solve_ms * 1e-3
+        return (res if wp.solved else None), time.perf_counter() - t0, wp.solve_ms * 1e-3
 
     def s_ipopt(theta, desired, warm):
-        res = ipopt.solve(theta, desired, None)
-        return (res if res["success"] else None), res["seconds"], res["seconds"]
+        res = ipopt.solve(theta, desired)
+        return (res if res.success else None), res.seconds, res.seconds
 
     def s_slsqp(theta, desired, warm):
         res = slsqp.solve(theta, desired, warm)
-        return (res if res["success"] else None), res["seconds"], res["seconds"]
+        return (res if res.success else None), res.seconds, res.seconds
 
     solvers = {"planner (sqp + fallback)": s_planner, "casadi ipopt": s_ipopt, "scipy slsqp": s_slsqp}
-    split = planner.nlp.split
     path = scene.path_xy()
     rows, by_sqp = {}, {}
     for name, solve in solvers.items():
         per, in_solver, plans, succ = [], [], [], []
         for _ in range(args.repeats):
-            t, s, ok, total = run_path(planner, solve, split, path)
+            t, s, ok, total = run_path(planner, solve, path)
             per += t
             in_solver += s
             plans.append(total)
@@ -145,7 +154,7 @@ def main() -> None:
     for desired in goals:
         for name, solve in solvers.items():
             res, _, _ = solve(planner.q_start, desired, None)
-            solved[name].append(res is not None and _check(planner, res["x"], planner.q_start, desired, split))
+            solved[name].append(res is not None and _check(planner, res.x, planner.q_start, desired))
     feasible = np.any(np.array(list(solved.values())), axis=0)
     by_sqp["random goals"] = (answered_by.count("sqp"), len(answered_by))
 

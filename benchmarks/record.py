@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.markdown import write_section
-from tests.stack import Stack, wait_for
+from glovebox.harness import Stack, wait_for
 
 TARGET = [0.0, 1.02]
 SEGMENTS = 8
@@ -99,7 +99,8 @@ def main() -> None:
     added, typical = p99["on"] - p99["off"], float(np.median(pair_added))
     lines += [
         "",
-        f"Added p99, median over the pairs: {typical:+.3f} ms. Per pair: " + ", ".join(f"{x:+.3f}" for x in pair_added)
+        f"Added p99, median over the pairs: {typical:+.3f} ms. Per pair: "
+        + ", ".join(f"{x:+.3f}" for x in pair_added)
         + f" ms. Pooled p99: off {p99['off']:.3f} ms, on {p99['on']:.3f} ms, added {added:+.3f} ms "
         f"(ratio {p99['on'] / p99['off']:.2f}x); one VM stall in one run moves the pooled figure, the median is robust to it.",
         f"Target: <= 0.1 ms added at p99: {'met' if typical <= 0.1 else '**not met**'} (median over pairs); "

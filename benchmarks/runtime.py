@@ -29,9 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.markdown import write_section
-from glovebox import schema
-from tests.stack import Stack, free_port, goto, wait_for
-from tests.test_browser import FLAGS, VIEW, chromium
+from glovebox.harness import FLAGS, VIEW, Stack, chromium, free_port, goto, wait_for
+from wire import schema
 
 TARGET = [0.0, 1.02]
 SEGMENTS = 8  # the paper path's

@@ -2,55 +2,55 @@
 
 `Guard` is a plain state machine over numpy arrays and nanosecond times, with no
 Zenoh in it, so every rule is tested directly. The bridge service feeds it the
-messages and the clock, and sends the robot only what it returns.
-
-Modes:
-- IDLE: no approved plan; the robot holds where it is.
-- ARMED: a plan was approved; waiting for its first command.
-- EXECUTING: streaming the approved plan.
-- HOLD: the stream stopped unsafely (watchdog, planner lost); the robot holds the
-  last safe configuration until a new approval or a reset.
-- ABORTED: an operator abort, latched until an explicit reset.
-- FAULT: the measured ZMP left the safe circle; latched until an explicit reset.
+messages and the clock, and sends the robot only what it returns. Its modes are
+the wire's (wire.schema.Mode).
 """
 
 from __future__ import annotations
 
-import enum
 import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-
-class Mode(enum.StrEnum):
-    IDLE = "IDLE"
-    ARMED = "ARMED"
-    EXECUTING = "EXECUTING"
-    HOLD = "HOLD"
-    ABORTED = "ABORTED"
-    FAULT = "FAULT"
+from planner.trajectory import interpolate
+from wire.schema import LATCHED, MOVING, Mode
 
 
-MOVING = (Mode.ARMED, Mode.EXECUTING)
-LATCHED = (Mode.ABORTED, Mode.FAULT)
+@dataclass(frozen=True)
+class Rules:
+    """The bridge's tunable rules. These defaults are the product's: the CLI's flags read them here."""
+
+    path_tolerance: float = 0.02  # rad, |q_des − the approved path at its phase|∞
+    max_step: float = 0.02  # rad, |q_des − previous q_des|∞ between two commands
+    start_tolerance: float = 0.02  # rad, |plan start − measured q|∞ to approve
+    watchdog_ms: float = 20.0  # no valid command for this long while executing → HOLD
+    max_age_ms: float = 50.0  # a command older (or further in the future) than this is stale
+    first_command_ms: float = 1000.0  # ARMED with no stream for this long → HOLD
 
 
 @dataclass(frozen=True)
 class Limits:
-    """What the bridge enforces; defaults are the bridge's command-line defaults."""
+    """What the bridge enforces: the robot's bounds (from the URDF), the scene's r_s, and the rules."""
 
-    q_min: np.ndarray
-    q_max: np.ndarray
-    effort: np.ndarray
-    safe_radius: float
-    path_tolerance: float = 0.02  # rad, |q_des − the approved path at its phase|∞
-    max_step: float = 0.02  # rad, |q_des − previous q_des|∞ between two commands
-    start_tolerance: float = 0.02  # rad, |plan start − measured q|∞ to approve
-    watchdog_ns: int = 20_000_000
-    max_age_ns: int = 50_000_000  # a command older (or further in the future) than this is stale
-    first_command_ns: int = 1_000_000_000  # ARMED with no stream for this long → HOLD
+    q_min: np.ndarray  # (n,) rad
+    q_max: np.ndarray  # (n,) rad
+    effort: np.ndarray  # (n,) N·m
+    safe_radius: float  # m
+    rules: Rules = Rules()
+
+    @property
+    def watchdog_ns(self) -> int:
+        return int(self.rules.watchdog_ms * 1e6)
+
+    @property
+    def max_age_ns(self) -> int:
+        return int(self.rules.max_age_ms * 1e6)
+
+    @property
+    def first_command_ns(self) -> int:
+        return int(self.rules.first_command_ms * 1e6)
 
 
 @dataclass
@@ -69,13 +69,6 @@ class Decision:
 class ApprovedPlan:
     plan_id: str
     path: np.ndarray  # (waypoints, n)
-
-
-def path_at(path: np.ndarray, phase: float) -> np.ndarray:
-    """The approved path at a fractional waypoint index: linear between waypoints."""
-    k = min(int(np.floor(phase)), len(path) - 2)
-    s = phase - k
-    return (1.0 - s) * path[k] + s * path[k + 1]
 
 
 class Guard:
@@ -131,7 +124,7 @@ class Guard:
             if path.ndim != 2 or path.shape[1] != self.n or len(path) < 2:
                 return False, f"plan {plan_id} has a path of shape {path.shape}, expected (>= 2, {self.n})"
             off = float(np.max(np.abs(path[0] - q_measured)))
-            if off > self.limits.start_tolerance:
+            if off > self.limits.rules.start_tolerance:
                 return False, f"plan {plan_id} starts {off:.3f} rad from the measured configuration; plan again"
             if np.any(path < self.limits.q_min - 1e-9) or np.any(path > self.limits.q_max + 1e-9):
                 return False, f"plan {plan_id} leaves the joint limits"
@@ -174,17 +167,17 @@ class Guard:
             if np.any(q_des < lim.q_min - 1e-9) or np.any(q_des > lim.q_max + 1e-9):
                 j = int(np.argmax(np.maximum(lim.q_min - q_des, q_des - lim.q_max)))
                 return self._reject(f"cmd seq {seq}: {self.joint_names[j]} at {q_des[j]:.3f} rad is outside its limits")
-            stray = np.abs(q_des - path_at(self.approved.path, min(phase, last)))
-            if stray.max() > lim.path_tolerance:
+            stray = np.abs(q_des - interpolate(self.approved.path, min(phase, last)))
+            if stray.max() > lim.rules.path_tolerance:
                 j = int(np.argmax(stray))
                 return self._reject(
                     f"cmd seq {seq}: {self.joint_names[j]} strays {stray[j]:.3f} rad from the approved path "
-                    f"(tolerance {lim.path_tolerance})"
+                    f"(tolerance {lim.rules.path_tolerance})"
                 )
             step = np.abs(q_des - self.last_q)
-            if step.max() > lim.max_step:
+            if step.max() > lim.rules.max_step:
                 j = int(np.argmax(step))
-                return self._reject(f"cmd seq {seq}: {self.joint_names[j]} jumps {step[j]:.3f} rad (limit {lim.max_step})")
+                return self._reject(f"cmd seq {seq}: {self.joint_names[j]} jumps {step[j]:.3f} rad (limit {lim.rules.max_step})")
             tau = np.clip(tau_ff, -lim.effort, lim.effort)
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(tau != tau_ff)]
             self.last_seq, self.last_phase, self.last_q = seq, phase, q_des
@@ -196,7 +189,7 @@ class Guard:
             return Decision(True, q=q_des, tau=tau, clamped=self.clamped, final=self.mode == Mode.IDLE)
 
     def snapshot(self) -> dict:
-        """The guard's fields of a State (glovebox.schema.State), read as one under the lock."""
+        """The guard's fields of a State (wire.schema.State), read as one under the lock."""
         with self.lock:
             return dict(
                 mode=self.mode.value,

@@ -12,42 +12,43 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
+from contextlib import ExitStack
 
 import numpy as np
 import zenoh
 
-from bridge.backend import Measurement
+from bridge.backend import Backend, Measurement
+from bridge.config import BridgeConfig
+from bridge.errors import BridgeError
 from bridge.safety import Guard, Limits
 from bridge.sim import SimRobot
-from glovebox import schema
-from glovebox.realtime import cpus_awake, prompt_callbacks, realtime
-from glovebox.schema import Keys, WireError
-from glovebox.session import Endpoints, open_session
-from planner.grasp import initial_configuration
-from planner.model import load_robot
-from planner.nlp import candidates_for
-from planner.scene import load_scene
+from planner.world import World, load_world
+from wire import schema
+from wire.errors import WireError
+from wire.keys import Keys
+from wire.realtime import cpus_awake, prompt_callbacks, realtime
+from wire.session import encoding, open_session
 
 #: the guard's periodic checks (watchdog, stream start) run at this period
 TICK_NS = 1_000_000
 
 
-@dataclass(frozen=True)
-class BridgeConfig:
-    endpoints: Endpoints
-    prefix: str = "glovebox/valkyrie"
-    scene: str = "paper"
-    state_hz: float = 100.0  # the required minimum: each state costs a measurement, 0.35 ms holding the GIL
-    watchdog_ms: float = 20.0
-    path_tolerance: float = 0.02
-    bar_mass: float | None = None
-    q_noise: float = 0.0
-    force_noise: float = 0.0
-    seed: int | None = None
-    stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
-    cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (glovebox.realtime)
+def simulated(world: World, cfg: BridgeConfig) -> Backend:
+    """The quasi-static simulated robot (bridge.sim), at the world's initial grasp."""
+    return SimRobot(
+        world.robot,
+        world.scene,
+        world.candidates,
+        world.q_start,
+        bar_mass=cfg.bar_mass,
+        q_noise=cfg.q_noise,
+        force_noise=cfg.force_noise,
+        seed=cfg.seed,
+    )
+
+
+#: the robot interfaces the bridge can drive, by --backend name
+BACKENDS = {"sim": simulated}
 
 
 class _Log:
@@ -72,31 +73,17 @@ class _Log:
 
 
 class Bridge:
-    def __init__(self, cfg: BridgeConfig):
+    def __init__(self, cfg: BridgeConfig = BridgeConfig()):
         self.cfg = cfg
         self.keys = Keys(cfg.prefix)
-        scene = load_scene(cfg.scene)
-        robot = load_robot(scene.robot)
-        q0 = initial_configuration(robot, scene)
-        self.candidates = candidates_for(robot, scene, q0)
-        self.robot, self.scene = robot, scene
-        self.backend = SimRobot(
-            robot,
-            scene,
-            self.candidates,
-            q0,
-            bar_mass=cfg.bar_mass,
-            q_noise=cfg.q_noise,
-            force_noise=cfg.force_noise,
-            seed=cfg.seed,
-        )
+        world = load_world(cfg.scene)
+        self.robot, self.scene, self.candidates = world.robot, world.scene, world.candidates
+        if cfg.backend not in BACKENDS:
+            raise BridgeError(f"backend {cfg.backend!r} is not one of {sorted(BACKENDS)}")
+        self.backend: Backend = BACKENDS[cfg.backend](world, cfg)
+        robot = world.robot
         limits = Limits(
-            q_min=robot.q_min,
-            q_max=robot.q_max,
-            effort=robot.effort_limit,
-            safe_radius=scene.safe_radius,
-            path_tolerance=cfg.path_tolerance,
-            watchdog_ns=int(cfg.watchdog_ms * 1e6),
+            q_min=robot.q_min, q_max=robot.q_max, effort=robot.effort_limit, safe_radius=self.scene.safe_radius, rules=cfg.rules
         )
         self.guard = Guard(limits, robot.joint_names)
         self.robot_lock = threading.Lock()
@@ -182,7 +169,7 @@ class Bridge:
             except WireError as exc:
                 ok, reason = False, f"approve: {exc}"
             reply = schema.ApproveReply(plan_id=plan_id, accepted=ok, reason=reason)
-            query.reply(self.keys.approve, schema.encode(reply), encoding=schema.encoding(schema.ApproveReply))
+            query.reply(self.keys.approve, schema.encode(reply), encoding=encoding(schema.ApproveReply))
         decision = schema.Approval(plan_id=plan_id, who=who, stamp_ns=time.time_ns(), accepted=ok, reason=reason)
         self.approved_pub.put(schema.encode(decision))
         if ok:
@@ -250,44 +237,44 @@ class Bridge:
         prompt_callbacks()
         realtime("bridge")  # before the session opens, so Zenoh's threads inherit it
         k = self.keys
-        with cpus_awake("bridge", self.cfg.cpus_awake), open_session(self.cfg.endpoints) as session:
-            enc = schema.encoding
-            self.state_pub = session.declare_publisher(k.state, encoding=enc(schema.State), express=True)
-            self.status_pub = session.declare_publisher(k.status, encoding=enc(schema.Status))
-            self.approved_pub = session.declare_publisher(
-                k.approved, encoding=enc(schema.Approval), congestion_control=zenoh.CongestionControl.BLOCK
+        with ExitStack() as owned:
+            owned.enter_context(cpus_awake("bridge", self.cfg.cpus_awake))
+            owned.callback(self._closed)
+            session = owned.enter_context(open_session(self.cfg.endpoints))
+            declare = owned.enter_context
+            self.state_pub = declare(session.declare_publisher(k.state, encoding=encoding(schema.State), express=True))
+            self.status_pub = declare(session.declare_publisher(k.status, encoding=encoding(schema.Status)))
+            self.approved_pub = declare(
+                session.declare_publisher(
+                    k.approved, encoding=encoding(schema.Approval), congestion_control=zenoh.CongestionControl.BLOCK
+                )
             )
-            subs = [
-                session.declare_subscriber(k.cmd, self.on_cmd),
-                session.declare_subscriber(k.abort, self.on_abort),
-                session.declare_subscriber(k.reset, self.on_reset),
-                session.declare_subscriber(k.plan, self.on_plan),
-                session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True),
-            ]
-            queryable = session.declare_queryable(k.approve, self.on_approve, complete=True)
-            token = session.liveliness().declare_token(k.alive("bridge"))
+            declare(session.declare_subscriber(k.cmd, self.on_cmd))
+            declare(session.declare_subscriber(k.abort, self.on_abort))
+            declare(session.declare_subscriber(k.reset, self.on_reset))
+            declare(session.declare_subscriber(k.plan, self.on_plan))
+            declare(session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True))
+            declare(session.declare_queryable(k.approve, self.on_approve, complete=True))
+            declare(session.liveliness().declare_token(k.alive("bridge")))
             self.status("bridge up: holding, no approved plan")
             if ready is not None:
                 ready.set()
             print(f"bridge: up, router on {', '.join(self.cfg.endpoints.listen) or 'the configured endpoints'}", flush=True)
             period_ns = int(1e9 / self.cfg.state_hz)
             next_state = time.monotonic_ns()
-            try:
-                while not stop.is_set():
-                    now = time.monotonic_ns()
-                    if now >= next_state or self.events.is_set():
-                        self.events.clear()
-                        self.publish_state()
-                        next_state = now + period_ns
-                    fault = self.guard.tick(time.time_ns())
-                    if fault:
-                        self._stop(fault)
-                    time.sleep(TICK_NS / 1e9)
-            finally:
-                token.undeclare()
-                queryable.undeclare()
-                for s in subs:
-                    s.undeclare()
-                self.backend.close()
-                if self.cfg.stats:
-                    np.save(self.cfg.stats, self._stats[: self._n_stats])
+            while not stop.is_set():
+                now = time.monotonic_ns()
+                if now >= next_state or self.events.is_set():
+                    self.events.clear()
+                    self.publish_state()
+                    next_state = now + period_ns
+                fault = self.guard.tick(time.time_ns())
+                if fault:
+                    self._stop(fault)
+                time.sleep(TICK_NS / 1e9)
+
+    def _closed(self) -> None:
+        """After the session: the robot's interface, and the command statistics asked for."""
+        self.backend.close()
+        if self.cfg.stats:
+            np.save(self.cfg.stats, self._stats[: self._n_stats])

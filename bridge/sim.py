@@ -27,8 +27,10 @@ import pinocchio as pin
 from scipy.optimize import nnls
 
 from bridge.backend import Measurement
+from bridge.errors import BridgeError
 from planner import statics, torque
-from planner.controller import ACTIVE_FORCE, hand_jacobians, hand_points, supports
+from planner.contact import ACTIVE_FORCE
+from planner.controller import hand_jacobians, hand_points, supports
 from planner.model import Robot
 from planner.scene import Scene
 
@@ -39,6 +41,8 @@ EXACT = 1e-9
 
 
 class SimRobot:
+    """The default Backend (bridge.backend)."""
+
     def __init__(
         self,
         robot: Robot,
@@ -56,7 +60,7 @@ class SimRobot:
         self.tau = np.zeros(robot.nq)
         mass = scene.object_mass if bar_mass is None else float(bar_mass)
         if not np.isfinite(mass) or mass < 0:
-            raise ValueError(f"bar mass must be a finite number >= 0 kg, got {bar_mass!r}")
+            raise BridgeError(f"bar mass must be a finite number >= 0 kg, got {bar_mass!r}")
         self.object_wrench = scene.wrench_for(mass)
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
@@ -105,7 +109,7 @@ class SimRobot:
             gamma = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)
         forces = np.array([g * s.force for g, s in zip(gamma, unit)])
         axis_points = [s.geometry.axis_point for s in unit]
-        on_hands = [(p, -w[:3], -w[3:]) for p, w in zip(points, h_c)]
+        on_hands = statics.on_robot(points, h_c)
         on_links = [(p, f, np.zeros(3)) for p, f in zip(axis_points, forces)]
         com = self.robot.com(self.data, self.q)
         zmp = statics.zmp(com, self.robot.mass, self.scene.gravity, on_hands + on_links)

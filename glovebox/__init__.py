@@ -1,1 +1,4 @@
-"""The glovebox supervisor's command line."""
+"""The glovebox supervisor's command line (`glovebox`), `glovebox up`, and the harness tests and benchmarks share.
+
+It stands on every other package; none imports it.
+"""

@@ -1,4 +1,8 @@
-"""`glovebox`: the one command, with a sub-command per job."""
+"""`glovebox`: the one command, with a sub-command per job.
+
+Every flag's default is read from where it lives (the process's config, the
+planner's Options, the bridge's Rules), never written here again.
+"""
 
 from __future__ import annotations
 
@@ -8,23 +12,39 @@ import sys
 import threading
 from pathlib import Path
 
-from planner.errors import GloveboxError
+from app.config import AppConfig
+from app.errors import AppError
+from bridge.config import BridgeConfig
+from bridge.errors import BridgeError
+from bridge.safety import Rules
+from glovebox.errors import UpError
+from planner.errors import PlannerError
+from planner.nlp import BALANCES, SOLVERS, Options
+from planner.scene import DEFAULT_SCENE
+from planner_service.config import CMD_QOS, PlannerConfig
+from planner_service.errors import PlannerServiceError
+from records.config import RecordConfig
+from records.recording import RecordingError
+from wire.errors import WireError
+from wire.keys import DEFAULT_PREFIX
+from wire.session import ROUTER, Endpoints
 
-DEFAULT_PREFIX = "glovebox/valkyrie"
+#: every error a sub-command may raise on bad input; the CLI says it in one line and exits with 2
+ERRORS = (PlannerError, WireError, BridgeError, PlannerServiceError, AppError, RecordingError, UpError)
 RECORDED_SCENE = "scene name or .toml path (default: the scene attached to the recording)"
+SCENE = "scene name in assets/scenes, or a .toml path (default %(default)s)"
 
 
 def _plan(args) -> int:
-    from planner.model import load_robot
     from planner.plan import Planner
     from planner.report import plan_document, table, write
-    from planner.scene import load_scene
+    from planner.world import load_world
 
-    scene = load_scene(args.scene)
-    robot = load_robot(scene.robot)
-    planner = Planner(robot, scene, _options(args))
-    doc = plan_document(planner, planner.plan())
-    write(doc, Path(args.out))
+    world = load_world(args.scene)
+    options = _options(args)
+    plan = Planner(world, options).plan()
+    doc = plan_document(world, options, plan)
+    write(world, plan, doc, Path(args.out))
     print(table(doc))
     print(f"wrote {Path(args.out) / 'plan.json'} and configurations.png, zmp.png, forces.png")
     if not doc["feasible"]:
@@ -33,19 +53,17 @@ def _plan(args) -> int:
     return 0
 
 
-def _options(args):
-    from planner.nlp import Options
-
+def _options(args) -> Options:
     return Options(solver=args.solver, balance=args.balance, torque_limits=not args.no_torque_limits)
 
 
-def _endpoints(args, mode: str, listen: list[str], connect: list[str]):
-    from glovebox.session import Endpoints
-
+def _endpoints(args, default: Endpoints) -> Endpoints:
     config = Path(args.zenoh_config) if args.zenoh_config else None
     if config is not None and not config.is_file():
-        raise GloveboxError(f"--zenoh-config {config}: no such file")
-    return Endpoints(mode=mode, listen=tuple(args.listen or listen), connect=tuple(args.connect or connect), config_file=config)
+        raise WireError(f"--zenoh-config {config}: no such file")
+    listen = tuple(args.listen or (() if config else default.listen))
+    connect = tuple(args.connect or (() if config else default.connect))
+    return Endpoints(mode=default.mode, listen=listen, connect=connect, config_file=config)
 
 
 def _until_signal(run) -> int:
@@ -57,17 +75,20 @@ def _until_signal(run) -> int:
     return 0
 
 
+def _rules(args) -> Rules:
+    return Rules(watchdog_ms=args.watchdog_ms, path_tolerance=args.path_tolerance)
+
+
 def _bridge(args) -> int:
-    from bridge.service import Bridge, BridgeConfig
-    from glovebox.session import ROUTER
+    from bridge.service import Bridge
 
     cfg = BridgeConfig(
-        endpoints=_endpoints(args, "router", [ROUTER], []),
+        endpoints=_endpoints(args, BridgeConfig.endpoints),
         prefix=args.prefix,
         scene=args.scene,
         state_hz=args.state_rate,
-        watchdog_ms=args.watchdog_ms,
-        path_tolerance=args.path_tolerance,
+        rules=_rules(args),
+        backend=args.backend,
         bar_mass=args.bar_mass,
         q_noise=args.q_noise,
         force_noise=args.force_noise,
@@ -79,11 +100,10 @@ def _bridge(args) -> int:
 
 
 def _planner(args) -> int:
-    from glovebox.session import ROUTER
-    from planner.service import PlannerConfig, PlannerService
+    from planner_service.service import PlannerService
 
     cfg = PlannerConfig(
-        endpoints=_endpoints(args, "client", [], [ROUTER]),
+        endpoints=_endpoints(args, PlannerConfig.endpoints),
         prefix=args.prefix,
         scene=args.scene,
         rate_hz=args.rate,
@@ -96,21 +116,19 @@ def _planner(args) -> int:
 
 
 def _app(args) -> int:
-    from app.service import App, AppConfig
-    from glovebox.session import ROUTER
+    from app.service import App
 
     cfg = AppConfig(
-        endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, scene=args.scene, host=args.host, port=args.port
+        endpoints=_endpoints(args, AppConfig.endpoints), prefix=args.prefix, scene=args.scene, host=args.host, port=args.port
     )
     return _until_signal(App(cfg).run)
 
 
 def _record(args) -> int:
-    from glovebox.record import RecordConfig, Recorder
-    from glovebox.session import ROUTER
+    from records.recorder import Recorder
 
     cfg = RecordConfig(
-        endpoints=_endpoints(args, "client", [], [ROUTER]), prefix=args.prefix, out=Path(args.out), scene=args.scene
+        endpoints=_endpoints(args, RecordConfig.endpoints), prefix=args.prefix, out=Path(args.out), scene=args.scene
     )
     return _until_signal(Recorder(cfg).run)
 
@@ -122,7 +140,7 @@ def _replay(args) -> int:
 
 
 def _report(args) -> int:
-    from glovebox.session_report import report
+    from records.summary import report
 
     print(report(Path(args.file), Path(args.out), args.scene))
     return 0
@@ -142,9 +160,10 @@ def _zenoh_args(p: argparse.ArgumentParser) -> None:
 
 
 def _solver_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scene", default="paper", help="scene name in assets/scenes, or a .toml path")
-    p.add_argument("--solver", choices=("sqp", "ipopt"), default="sqp")
-    p.add_argument("--balance", choices=("none", "uniform"), default="none")
+    o = Options()
+    p.add_argument("--scene", default=DEFAULT_SCENE, help=SCENE)
+    p.add_argument("--solver", choices=SOLVERS, default=o.solver)
+    p.add_argument("--balance", choices=BALANCES, default=o.balance)
     p.add_argument("--no-torque-limits", action="store_true", help="drop the joint-torque constraints")
 
 
@@ -157,20 +176,32 @@ def _realtime_args(p: argparse.ArgumentParser) -> None:
 
 
 def _bridge_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--state-rate", type=float, default=100.0, help="state publishing rate, Hz (default %(default)s)")
-    p.add_argument("--watchdog-ms", type=float, default=20.0, help="hold after this long without a valid command")
-    p.add_argument("--path-tolerance", type=float, default=0.02, help="rad a command may stray from the approved path")
+    c, r = BridgeConfig(), Rules()
+    p.add_argument("--state-rate", type=float, default=c.state_hz, help="state publishing rate, Hz (default %(default)s)")
+    p.add_argument("--watchdog-ms", type=float, default=r.watchdog_ms, help="hold after this long without a valid command")
+    p.add_argument(
+        "--path-tolerance", type=float, default=r.path_tolerance, help="rad a command may stray from the approved path"
+    )
+    p.add_argument("--backend", default=c.backend, help="the robot interface (default %(default)s)")
     p.add_argument("--bar-mass", type=float, help="simulated bar mass, kg (default: the scene's)")
-    p.add_argument("--q-noise", type=float, default=0.0, help="simulated joint sensor noise, rad (std)")
-    p.add_argument("--force-noise", type=float, default=0.0, help="simulated support-force sensor noise, N (std)")
+    p.add_argument("--q-noise", type=float, default=c.q_noise, help="simulated joint sensor noise, rad (std)")
+    p.add_argument("--force-noise", type=float, default=c.force_noise, help="simulated support-force sensor noise, N (std)")
     p.add_argument("--seed", type=int, help="noise seed")
     p.add_argument("--stats", metavar="FILE.npy", help="write every command's (seq, stamp, receipt) ns here on exit")
 
 
 def _planner_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--rate", type=float, default=500.0, help="command rate, Hz, up to 1000 (default %(default)s)")
-    p.add_argument("--segment-time", type=float, default=0.5, help="execution time per waypoint segment, s")
-    p.add_argument("--cmd-qos", choices=("realtime", "default"), default="realtime", help="Zenoh QoS of the command stream")
+    c = PlannerConfig()
+    p.add_argument("--rate", type=float, default=c.rate_hz, help="command rate, Hz, up to 1000 (default %(default)s)")
+    p.add_argument("--segment-time", type=float, default=c.segment_s, help="execution time per waypoint segment, s")
+    p.add_argument("--cmd-qos", choices=CMD_QOS, default=c.cmd_qos, help="Zenoh QoS of the command stream")
+
+
+def _gui_args(p: argparse.ArgumentParser, host: bool = True) -> None:
+    c = AppConfig()
+    if host:
+        p.add_argument("--host", default=c.host, help="interface to serve the GUI on (default %(default)s; 0.0.0.0 exposes it)")
+    p.add_argument("--port", type=int, default=c.port, help="GUI port (default %(default)s); a busy port is an error")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=_plan)
 
     p = sub.add_parser("bridge", help="the robot bridge and safety authority (Zenoh router by default)")
-    p.add_argument("--scene", default="paper", help="scene name in assets/scenes, or a .toml path")
+    p.add_argument("--scene", default=DEFAULT_SCENE, help=SCENE)
     _zenoh_args(p)
     _bridge_args(p)
     _realtime_args(p)
@@ -197,22 +228,20 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=_planner)
 
     p = sub.add_parser("app", help="the browser supervisor (viser), a client of the bridge")
-    p.add_argument("--scene", default="paper", help="scene name in assets/scenes, or a .toml path")
+    p.add_argument("--scene", default=DEFAULT_SCENE, help=SCENE)
     _zenoh_args(p)
-    p.add_argument("--host", default="127.0.0.1", help="interface to serve the GUI on (default %(default)s; 0.0.0.0 exposes it)")
-    p.add_argument("--port", type=int, default=8080, help="GUI port (default %(default)s); a busy port is an error")
+    _gui_args(p)
     p.set_defaults(run=_app)
 
     p = sub.add_parser("record", help="record every message under the prefix into recordings/*.mcap")
     _zenoh_args(p)
-    p.add_argument("--out", default="recordings", help="directory for the MCAP files (default %(default)s)")
-    p.add_argument("--scene", default="paper", help="the session's scene, attached to the file (default %(default)s)")
+    p.add_argument("--out", default=str(RecordConfig.out), help="directory for the MCAP files (default %(default)s)")
+    p.add_argument("--scene", default=DEFAULT_SCENE, help="the session's scene, attached to the file (default %(default)s)")
     p.set_defaults(run=_record)
 
     p = sub.add_parser("replay", help="open the GUI on a recording: no robot, no planner, no commands")
     p.add_argument("file", help="an MCAP file written by glovebox record")
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8080)
+    _gui_args(p)
     p.add_argument("--scene", help=RECORDED_SCENE)
     p.set_defaults(run=_replay)
 
@@ -228,16 +257,18 @@ def main(argv: list[str] | None = None) -> int:
     _planner_args(p)
     _realtime_args(p)
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
-    p.add_argument("--router", default="tcp/127.0.0.1:7447", help="the bridge's router endpoint (default %(default)s)")
-    p.add_argument("--port", type=int, default=8080, help="GUI port on 127.0.0.1 (default %(default)s)")
+    p.add_argument("--router", default=ROUTER, help="the bridge's router endpoint (default %(default)s)")
+    _gui_args(p, host=False)
     p.add_argument("--no-record", action="store_true", help="do not record the session")
-    p.add_argument("--recordings", default="recordings", help="directory for the session's MCAP file (default %(default)s)")
+    p.add_argument(
+        "--recordings", default=str(RecordConfig.out), help="directory for the session's MCAP file (default %(default)s)"
+    )
     p.set_defaults(run=_up)
 
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except GloveboxError as exc:
+    except ERRORS as exc:
         print(f"glovebox {args.command}: {exc}", file=sys.stderr)
         return 2
 

@@ -14,8 +14,8 @@ import sys
 import threading
 import time
 
-from glovebox.session import check_free, tcp_port
-from planner.errors import GloveboxError
+from glovebox.errors import UpError
+from wire.session import check_free, tcp_port
 
 STOP_S = 1.5
 READY_S = 60.0
@@ -38,12 +38,12 @@ def _wait_listening(endpoint: str, proc: subprocess.Popen, timeout: float) -> No
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise GloveboxError(f"the bridge exited with code {proc.returncode} before its router was up")
+            raise UpError(f"the bridge exited with code {proc.returncode} before its router was up")
         with socket.socket() as s:
             if s.connect_ex((host, port)) == 0:
                 return
         time.sleep(0.05)
-    raise GloveboxError(f"the bridge's router on {endpoint} was not up after {timeout:.0f} s")
+    raise UpError(f"the bridge's router on {endpoint} was not up after {timeout:.0f} s")
 
 
 def stop_all(procs: dict[str, subprocess.Popen]) -> None:

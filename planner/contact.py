@@ -22,8 +22,14 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
+from planner.model import Robot, joint_axis
+from planner.scene import Scene
 from planner.statics import as_casadi, cross, numeric
+
+#: a support carries force, and enters N_S (Eq. 11), above this (N)
+ACTIVE_FORCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -94,3 +100,31 @@ def side_of(R, p, axis, candidate_env_point: np.ndarray, segment_local) -> float
     n = np.cross(np.asarray(axis), u)
     d = float(n @ (candidate_env_point - a))
     return 1.0 if d >= 0 else -1.0
+
+
+def candidates(robot: Robot, scene: Scene, q: np.ndarray) -> list[Candidate]:
+    """Every (support link, port edge) pair of the scene, with the side σ each edge is on at q."""
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
+    out = []
+    for arm in scene.arms:
+        joint = robot.link_joint(arm.support_link)
+        segment = robot.link_segment_local(arm.support_link)
+        M = data.oMi[joint]
+        axis = M.rotation @ joint_axis(model.joints[joint])
+        for edge, x in scene.ports[arm.port].edges().items():
+            e = np.array([x, scene.wall_y, robot.arm_height])
+            out.append(
+                Candidate(
+                    name=f"{arm.name}_arm/{arm.port}_port.{edge}",
+                    arm=arm.name,
+                    link=arm.support_link,
+                    joint=joint,
+                    env_point=e,
+                    side=side_of(M.rotation, M.translation, axis, e, segment),
+                    radius=robot.radius(arm.support_link),
+                    segment_local=segment,
+                )
+            )
+    return out

@@ -2,7 +2,7 @@
 
 Between two planned waypoints the stream interpolates q and γ; this gives the
 torque there, from Pinocchio's kinematics and numpy, in a few hundred microseconds.
-The plan's own waypoints are evaluated with the same functions (`planner.plan`).
+The plan's own waypoints are evaluated with the same functions (planner.check).
 """
 
 from __future__ import annotations
@@ -13,22 +13,26 @@ import numpy as np
 import pinocchio as pin
 
 from planner import contact, statics, torque
+from planner.contact import ACTIVE_FORCE
 from planner.model import Robot
 from planner.scene import Scene
-
-#: a support carries force, and enters N_S, above this (N)
-ACTIVE_FORCE = 1e-3
 
 _Z = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
 class Support:
-    """One candidate at one configuration: its geometry, force and point Jacobian."""
+    """One candidate at one configuration: its geometry, force and point Jacobian.
+
+    Attributes:
+        geometry: where the link stands against its edge (Eq. 5).
+        force: (3,) N, on the robot (Eq. 8).
+        jacobian: (3, n), translational, at the link-axis point the force acts on.
+    """
 
     geometry: contact.ContactGeometry
-    force: np.ndarray  # on the robot, Eq. 8
-    jacobian: np.ndarray  # 3×n, translational, at the link-axis point the force acts on
+    force: np.ndarray
+    jacobian: np.ndarray
 
 
 def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> list[Support]:
@@ -37,8 +41,7 @@ def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> lis
     for c, g in zip(candidates, gamma):
         M = data.oMi[c.joint]
         geo = contact.geometry(c, M.rotation, M.translation, M.rotation @ _Z)
-        J6 = pin.getJointJacobian(robot.model, data, c.joint, pin.LOCAL_WORLD_ALIGNED)
-        J = J6[:3] - statics.skew(geo.axis_point - M.translation) @ J6[3:]
+        J = robot.point_jacobian(data, c.joint, geo.axis_point)
         out.append(Support(geo, np.asarray(geo.force(c.side, float(g)), dtype=float), J))
     return out
 

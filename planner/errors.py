@@ -1,17 +1,17 @@
-"""The planner's exceptions. Each message says what to fix."""
+"""The planner library's exceptions. Each message says what to fix."""
 
 
-class GloveboxError(Exception):
-    """Base class of every error raised by this package."""
+class PlannerError(Exception):
+    """Base class of every error the planner library raises."""
 
 
-class ModelError(GloveboxError):
+class ModelError(PlannerError):
     """The URDF cannot be used as the paper's planar dual-arm robot."""
 
 
-class SceneError(GloveboxError):
+class SceneError(PlannerError):
     """A scene file is missing a value, has a wrong one, or contradicts the URDF."""
 
 
-class PlanningError(GloveboxError):
-    """A planning request cannot be carried out (for example a non-finite goal)."""
+class PlanningError(PlannerError):
+    """A planning request cannot be carried out (a non-finite goal, an unknown option)."""

@@ -11,10 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from planner import nlp
+from planner import contact
 from planner.errors import SceneError
 from planner.kinematics import Kinematics
 from planner.model import Robot
+from planner.nlp import constraints
 from planner.scene import Scene
 
 #: clearance kept at the start between a link and each port edge it does not rest on (m)
@@ -26,12 +27,12 @@ def initial_configuration(robot: Robot, scene: Scene) -> np.ndarray:
     if posture.size != robot.nq:
         raise SceneError(f"{scene.path.name}: the arms' postures give {posture.size} angles, the URDF has {robot.nq} joints")
     # the sides of the edges are read at the rough posture, which must already thread the ports
-    candidates = nlp.candidates_for(robot, scene, posture)
-    chains = nlp.arm_chains(robot, scene, candidates)
+    candidates = contact.candidates(robot, scene, posture)
+    chains = constraints.arm_chains(robot, scene, candidates)
     q = ca.SX.sym("q", robot.nq)
     kin = Kinematics(robot, q)
-    cons = nlp.Constraint()
-    z = nlp.arm_height(robot)
+    cons = constraints.Constraint()
+    z = robot.arm_height
     center = np.array([*scene.object_start, z])
     half = np.array([scene.object_length / 2, 0.0, 0.0])
     for chain, end in zip(chains, (center - half, center + half)):
@@ -39,13 +40,13 @@ def initial_configuration(robot: Robot, scene: Scene) -> np.ndarray:
         for i in range(2):
             cons.add(palm[i] - end[i], 0.0, 0.0, "grasp")
     rests = {f"{a.name}_arm/{a.port}_port.{a.rests_on}" for a in scene.arms if a.rests_on}
-    for c, geo in zip(candidates, nlp.contact_rows(kin, candidates, None)):
+    for c, geo in zip(candidates, constraints.contact_rows(kin, candidates, None)):
         if c.name in rests:
             cons.add(geo.phi, 0.0, 0.0, f"{c.name} rests on its edge")
         else:
             cons.add(geo.phi, START_CLEARANCE, ca.inf, "clearance")
         cons.add(geo.t, 0.0, 1.0, "contact on link")
-    nlp.wall_rows(robot, scene, kin, chains, cons)
+    constraints.wall_rows(robot, scene, kin, chains, cons)
     solver = ca.nlpsol(
         "grasp_ik",
         "ipopt",

@@ -18,16 +18,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from planner.model import Robot
-
-_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
-
-
-def _axis(joint: pin.JointModel) -> np.ndarray:
-    kind = joint.shortname()
-    if kind in _AXES:
-        return np.array(_AXES[kind])
-    return np.asarray(joint.extract().axis, dtype=float)
+from planner.model import Robot, joint_axis
 
 
 def _rotation(axis: np.ndarray, angle) -> ca.SX:
@@ -54,7 +45,7 @@ class Kinematics:
         self.robot = robot
         self.q = q
         model = robot.model
-        self.axes = [None] + [_axis(model.joints[i]) for i in range(1, model.njoints)]
+        self.axes = [None] + [joint_axis(model.joints[i]) for i in range(1, model.njoints)]
         self.joints: list[Placement] = [Placement(ca.DM.eye(3), ca.DM.zeros(3))]
         for i in range(1, model.njoints):
             parent = self.joints[model.parents[i]]

@@ -16,9 +16,16 @@ import pinocchio as pin
 
 from planner.errors import ModelError
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+_REVOLUTE = {*_AXES, "JointModelRevoluteUnaligned"}
 
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+
+def joint_axis(joint: pin.JointModel) -> np.ndarray:
+    """A revolute joint's axis in its own frame."""
+    kind = joint.shortname()
+    if kind in _AXES:
+        return np.array(_AXES[kind])
+    return np.asarray(joint.extract().axis, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -95,6 +102,26 @@ class Robot:
                 "its radius for signed distances"
             ) from None
 
+    @cached_property
+    def arm_height(self) -> float:
+        """The arm plane's height: every joint's origin at q = 0, each turning about +z (checked)."""
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, np.zeros(self.nq))
+        joints = range(1, self.model.njoints)
+        heights = [float(data.oMi[j].translation[2]) for j in joints]
+        axes = [data.oMi[j].rotation @ joint_axis(self.model.joints[j]) for j in joints]
+        if max(heights) - min(heights) > 1e-9 or any(abs(a[2] - 1.0) > 1e-9 for a in axes):
+            raise ModelError(f"{self.urdf.name}: every arm joint must turn about +z in one horizontal plane")
+        return heights[0]
+
+    def point_jacobian(self, data: pin.Data, joint: int, point: np.ndarray) -> np.ndarray:
+        """3×n world-aligned Jacobian of a world point carried by `joint`: J_v − [p − o_j]× J_ω.
+
+        Needs computeJointJacobians (and so the joint placements) on data.
+        """
+        J6 = pin.getJointJacobian(self.model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+        return J6[:3] - pin.skew(np.asarray(point) - data.oMi[joint].translation) @ J6[3:]
+
     def com(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Whole-robot centre of mass, fixed base included.
 
@@ -110,8 +137,6 @@ class Robot:
 def load_robot(urdf: str | Path) -> Robot:
     """Load a URDF and check that it is the kind of robot the planner handles."""
     path = Path(urdf)
-    if not path.is_absolute():
-        path = REPO_ROOT / path
     if not path.is_file():
         raise ModelError(f"URDF {path} does not exist")
     try:

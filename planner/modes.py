@@ -18,17 +18,18 @@ touching now, and follows these switches.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from planner.controller import ACTIVE_FORCE
-from planner.nlp import TOL_DUAL, ContactNLP
+from planner.contact import ACTIVE_FORCE
+from planner.nlp import ContactNLP, Mode, Solution
+from planner.nlp.problem import TOL_DUAL
 
 #: a candidate this close to its edge (m) counts as touching
 TOUCHING = 1e-6
 #: mode-fixed solves per waypoint before giving up to the fallback
 MAX_MODES = 4
-
-Mode = tuple[bool, ...]
 
 
 def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
@@ -40,52 +41,50 @@ def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
     return [tuple(bool(b) for b in loaded | (phi < TOUCHING)), tuple(bool(b) for b in loaded)]
 
 
-def switched(nlp: ContactNLP, mode: Mode, res: dict) -> Mode | None:
+def switched(nlp: ContactNLP, mode: Mode, res: Solution) -> Mode | None:
     """The mode the multiplier signs ask for, or None when `res` is strongly stationary."""
-    n, nc = nlp.n, nlp.nc
-    gamma = nlp.force_scale * res["x"][n : n + nc]
-    phi = res["g"][nlp.phi_rows]
-    lam_phi = res["lam_g"][nlp.phi_rows]
-    lam_gamma = res["lam_x"][n : n + nc]
+    phi = res.g[nlp.phi_rows]
+    lam_phi = res.lam_g[nlp.phi_rows]
+    lam_gamma = res.lam_x[nlp.layout.gamma]
     new = list(mode)
     for k, active in enumerate(mode):
-        if active and gamma[k] <= ACTIVE_FORCE and lam_phi[k] > TOL_DUAL:
+        if active and res.gamma[k] <= ACTIVE_FORCE and lam_phi[k] > TOL_DUAL:
             new[k] = False
         elif not active and phi[k] < TOUCHING and lam_gamma[k] > TOL_DUAL:
             new[k] = True
     return None if tuple(new) == mode else tuple(new)
 
 
-def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: dict | None) -> dict:
+def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: Solution | None) -> Solution:
     """SQP over contact modes, warm-started from the last solved waypoint.
 
-    `warm` is that waypoint's result (from ContactNLP.solve), with θ_k its q. The
-    start repeats the last step δθ (the path's waypoints are evenly spaced) with
-    the last forces. Returns the first strongly stationary mode solution,
-    or the last attempt (success False) when none is found within MAX_MODES solves.
+    `warm` is that waypoint's solution, with θ_k its q. The start repeats the last
+    step δθ (the path's waypoints are evenly spaced) with the last forces. Returns
+    the first strongly stationary mode solution, or the last attempt (success False,
+    mode None) when none is found within MAX_MODES solves; iterations and seconds
+    are summed over every solve.
     """
+    lay = nlp.layout
     if warm is None:
-        start = {"x": np.zeros(nlp.n + nlp.nc + 1)}
-        phi = np.asarray(nlp.phi_fun(start["x"], nlp.params(theta, p_des))).ravel()
+        x0 = lay.zeros()
+        phi = nlp.phi(x0, theta)
     else:
-        # the last solution's q is θ_k, so its constraint values hold φ(θ_k)
-        start = {"x": np.concatenate([warm["x"][: nlp.n + nlp.nc], [0.0]])}
-        phi = warm["g"][nlp.phi_rows]
-    gamma_prev = nlp.force_scale * start["x"][nlp.n : nlp.n + nlp.nc]
-    queue, tried = first_modes(phi, gamma_prev), set()
+        x0 = lay.without_slack(warm.x)
+        phi = warm.g[nlp.phi_rows]  # the last solution's q is θ_k, so its rows hold φ(θ_k)
+    queue, tried = first_modes(phi, lay.forces(x0)), set()
     seconds, iterations, res = 0.0, 0, None
     while queue and len(tried) < MAX_MODES:
         mode = queue.pop(0)
         if mode in tried:
             continue
         tried.add(mode)
-        res = nlp.solve(theta, p_des, start, mode=mode)
-        seconds += res["seconds"]
-        iterations += max(res["iterations"], 0)
-        if not res["success"]:
+        res = nlp.solve(theta, p_des, x0, mode=mode)
+        seconds += res.seconds
+        iterations += max(res.iterations, 0)
+        if not res.success:
             continue
         nxt = switched(nlp, mode, res)
         if nxt is None:
-            return {**res, "seconds": seconds, "iterations": iterations, "mode": mode}
+            return dataclasses.replace(res, seconds=seconds, iterations=iterations)
         queue.insert(0, nxt)
-    return {**res, "success": False, "seconds": seconds, "iterations": iterations, "mode": None}
+    return dataclasses.replace(res, success=False, seconds=seconds, iterations=iterations, mode=None)

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from assets import ROBOTS, SCENES
 from planner.errors import SceneError
-from planner.model import REPO_ROOT
 
-SCENES = REPO_ROOT / "assets" / "scenes"
+#: the scene every command runs when none is named: the paper's experiment
+DEFAULT_SCENE = "paper"
 
 
 @dataclass(frozen=True)
@@ -54,9 +55,11 @@ class Weights:
 class Scene:
     name: str
     path: Path
-    robot: str
+    robot: Path  # the URDF
     gravity: np.ndarray
     wall_y: float
+    wall_x: np.ndarray  # (2,) m, the glovebox front's left and right ends (drawn; the planner sees the plane y = wall_y)
+    wall_z: np.ndarray  # (2,) m, its bottom and top
     ports: dict[str, Port]
     support_polygon: np.ndarray
     object_mass: float
@@ -167,7 +170,28 @@ def _polygon(value, where: str) -> np.ndarray:
     return poly
 
 
-def load_scene(name_or_path: str | Path) -> Scene:
+def _interval(table: dict, key: str, where: str) -> np.ndarray:
+    lo, hi = _vector(table, key, where, 2)
+    if not lo < hi:
+        raise SceneError(f"{where}.{key} must be [low, high] with low < high, got {[lo, hi]}")
+    return np.array([lo, hi])
+
+
+def _robot(value, scene_file: Path, where: str) -> Path:
+    """A packaged robot by name (assets/robots/<name>.urdf), or a .urdf path relative to the scene file."""
+    if not isinstance(value, str) or not value:
+        raise SceneError(f"{where}.robot must be a robot name or a .urdf path, got {value!r}")
+    if value.endswith(".urdf"):
+        path = Path(value) if Path(value).is_absolute() else scene_file.parent / value
+    else:
+        path = ROBOTS / f"{value}.urdf"
+    if not path.is_file():
+        known = sorted(p.stem for p in ROBOTS.glob("*.urdf"))
+        raise SceneError(f"{where}.robot {value!r}: no URDF at {path}; packaged robots: {', '.join(known)}")
+    return path
+
+
+def load_scene(name_or_path: str | Path = DEFAULT_SCENE) -> Scene:
     """Load `assets/scenes/<name>.toml`, or a path to a TOML file."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
@@ -230,9 +254,11 @@ def parse_scene(data: dict, path: Path) -> Scene:
     return Scene(
         name=path.stem,
         path=path,
-        robot=str(_get(data, "robot", where)),
+        robot=_robot(_get(data, "robot", where), path, where),
         gravity=gravity,
         wall_y=_number(box, "wall_y", f"{where}.glovebox"),
+        wall_x=_interval(box, "wall_x", f"{where}.glovebox"),
+        wall_z=_interval(box, "wall_z", f"{where}.glovebox"),
         ports=ports,
         support_polygon=_polygon(
             _get(_get(data, "support_polygon", where), "vertices", where), f"{where}.support_polygon.vertices"

@@ -104,6 +104,11 @@ def hand_wrenches(contacts: Sequence, center, h_o) -> list:
     return [h_c[6 * i : 6 * i + 6] for i in range(len(contacts))]
 
 
+def on_robot(points: Sequence, hand_wrenches: Sequence) -> list[tuple]:
+    """What the bar applies on the robot at each hand, (point, force, moment): −h_Ci, by Newton's third law."""
+    return [(p, -h[:3], -h[3:]) for p, h in zip(points, hand_wrenches)]
+
+
 def zmp(com, mass: float, gravity, wrenches: Sequence[tuple]) -> ca.SX:
     """Eqs. 1-2: the ground point p_R = (x, y, 0) where the horizontal moment vanishes.
 

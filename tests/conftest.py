@@ -1,27 +1,31 @@
 import pytest
 
-from planner.model import load_robot
 from planner.nlp import Options
 from planner.plan import Planner
 from planner.report import plan_document
-from planner.scene import load_scene
+from planner.world import load_world
 
 
 @pytest.fixture(scope="session")
-def scene():
-    return load_scene("paper")
+def world():
+    return load_world("paper")
 
 
 @pytest.fixture(scope="session")
-def robot(scene):
-    return load_robot(scene.robot)
+def scene(world):
+    return world.scene
 
 
 @pytest.fixture(scope="session")
-def planner(robot, scene):
-    return Planner(robot, scene, Options(solver="sqp"))
+def robot(world):
+    return world.robot
+
+
+@pytest.fixture(scope="session")
+def planner(world):
+    return Planner(world, Options(solver="sqp"))
 
 
 @pytest.fixture(scope="session")
 def paper_plan(planner):
-    return plan_document(planner, planner.plan())
+    return plan_document(planner.world, planner.options, planner.plan())

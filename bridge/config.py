@@ -1,0 +1,29 @@
+"""`glovebox bridge`'s settings, apart from the process so the CLI reads its defaults cheaply."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from bridge.safety import Rules
+from planner.scene import DEFAULT_SCENE
+from wire.keys import DEFAULT_PREFIX
+from wire.session import Endpoints
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """`glovebox bridge`'s settings. These defaults are the product's: the CLI's flags read them here."""
+
+    endpoints: Endpoints = Endpoints.router()
+    prefix: str = DEFAULT_PREFIX
+    scene: str = DEFAULT_SCENE
+    state_hz: float = 100.0  # the required minimum: each state costs a measurement, 0.35 ms holding the GIL
+    rules: Rules = Rules()
+    backend: str = "sim"  # one of bridge.service.BACKENDS
+    bar_mass: float | None = None  # simulated bar, kg; None: the scene's
+    q_noise: float = 0.0  # simulated joint sensor noise, rad (std)
+    force_noise: float = 0.0  # simulated support-force sensor noise, N (std)
+    seed: int | None = None
+    stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
+    cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (wire.realtime)

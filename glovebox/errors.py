@@ -1,0 +1,5 @@
+"""The command line's exceptions. Each message says what to fix."""
+
+
+class UpError(Exception):
+    """`glovebox up` could not bring its processes up."""

@@ -1,0 +1,290 @@
+"""The contact-implicit NLP of one waypoint (Eqs. 5-6), in casadi.
+
+Variables x = [δθ, γ̃, s̃], scaled so each is O(1): γ = F γ̃ with F = m_o g, and
+s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
+
+    minimise  w1‖p_o^d − p_o‖² + w2‖δθ‖² + w3 s            (Eq. 6, the paper's)
+              + w_f ‖γ/F‖²                                  (ours: least force)
+              + w_b (Σγ_left − Σγ_right)²/F²                (ours: --balance uniform)
+    subject to
+        g(q) = 0                     the hands keep their grasp on the bar
+        φ(q) ≥ 0, 0 ≤ t(q) ≤ 1       non-penetration, contact on the link (Eq. 5)
+        γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
+        r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle
+        r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
+        θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
+        wall: elbows behind it, wrists and hands in front of it
+        |τ_S| + ‖τ_h‖ ≤ τ_max        (ours) torque limits, Eqs. 7-11
+
+with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
+does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
+
+A contact mode (one bool per candidate) pins the complementarity through bounds:
+active → φ = 0, inactive → γ = 0. Then γᵀφ ≡ 0, s is fixed at 0 and the
+complementarity row is dropped (its bounds freed). What is left is a smooth NLP
+whose constraints are regular, which SQP solves in a few iterations; the full NLP,
+where γᵀφ ≤ s meets φ ≥ 0 and γ ≥ 0 at γ = φ = 0, violates every constraint
+qualification (it is an MPCC) and SQP's QPs go degenerate on it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from planner import statics
+from planner.compiled import compiled
+from planner.contact import Candidate
+from planner.errors import PlanningError
+from planner.kinematics import Kinematics
+from planner.model import Robot
+from planner.nlp.constraints import Constraint, arm_chains, contact_rows, grasp_error, wall_rows
+from planner.nlp.solution import SLACK_SCALE, Layout, Mode, Solution
+from planner.scene import Scene
+
+#: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
+#: step with no status), and "regularize" needs ~10x the iterations; qpOASES
+#: handles the indefinite Hessian of the mode-fixed NLP on its working set.
+CONVEXIFY = "none"
+#: SQP stopping tolerances: primal well inside the check's 1e-6 (planner.check.TOL);
+#: dual relative to gradients of O(w1) = O(1e3)
+TOL_PRIMAL = 1e-9
+TOL_DUAL = 1e-6
+#: largest joint change in one waypoint (rad): a trust region that keeps every
+#: linearisation near its point, and a physical bound between 5 cm waypoints
+STEP_LIMIT = 0.4
+SOLVERS = ("sqp", "ipopt")
+BALANCES = ("none", "uniform")
+
+
+@dataclass(frozen=True)
+class Options:
+    """How a waypoint is solved; these defaults are the product's (the CLI's flags read them here)."""
+
+    solver: str = "sqp"
+    balance: str = "none"
+    torque_limits: bool = True
+    max_iter: int = 30
+
+    def __post_init__(self):
+        if self.solver not in SOLVERS:
+            raise PlanningError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.balance not in BALANCES:
+            raise PlanningError(f"balance must be one of {BALANCES}, got {self.balance!r}")
+
+
+@cache
+def _devnull() -> int:
+    """One descriptor on /dev/null for the process: opening it per solve costs as much as a QP."""
+    return os.open(os.devnull, os.O_WRONLY)
+
+
+@contextmanager
+def silenced_stdout():
+    """File descriptor 1 to /dev/null: qpOASES prints from C (its licence banner when a
+    solver is built, whatever its printLevel), and would garble the CLI's table."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(_devnull(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class ContactNLP:
+    """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
+
+    def __init__(self, robot: Robot, scene: Scene, candidates: list[Candidate], options: Options = Options()):
+        self.robot, self.scene, self.options = robot, scene, options
+        self.candidates = list(candidates)
+        self.chains = arm_chains(robot, scene, self.candidates)
+        n, nc = robot.nq, len(self.candidates)
+        self.n, self.nc = n, nc
+        self.layout = Layout(n, nc, scene.object_mass * float(-scene.gravity[2]))
+
+        x = ca.SX.sym("x", self.layout.size)
+        p = ca.SX.sym("p", n + 2 + 1 + 1)
+        dtheta, gamma_s, slack_s = x[self.layout.dtheta], x[self.layout.gamma], x[self.layout.slack]
+        theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 3]
+        gamma = self.layout.force_scale * gamma_s
+        slack = SLACK_SCALE * slack_s
+        q = theta + dtheta
+        kin = Kinematics(robot, q)
+
+        cons = Constraint()
+        cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
+        geos = contact_rows(kin, candidates, cons)
+        phi = ca.vertcat(*[g.phi for g in geos])
+        cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
+
+        hands = [kin.frame(c.palm).p for c in self.chains]
+        center = (hands[0] + hands[1]) / 2
+        h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
+        on_robot = statics.on_robot(hands, h_c)
+        supports = [
+            (geo.axis_point, geo.force(c.side, gamma[k]), ca.DM.zeros(3)) for k, (c, geo) in enumerate(zip(candidates, geos))
+        ]
+        zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
+        zmp_err = zmp - ca.DM(scene.zmp_desired)
+        cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
+        obj_err = p_des - center[:2]
+        cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
+        wall_rows(robot, scene, kin, self.chains, cons)
+
+        if options.torque_limits:
+            tau_s = 0
+            for k, (c, geo) in enumerate(zip(candidates, geos)):
+                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(c.side, gamma[k]))
+            tau_h = 0
+            for i, chain in enumerate(self.chains):
+                tau_h = tau_h + kin.jacobian(chain.palm_joint, hands[i]).T @ h_c[i]
+            margin = ca.sqrt(ca.sumsqr(tau_h) + 1e-12)
+            limit = robot.effort_limit
+            for j in range(n):
+                name = f"torque limit {robot.joint_names[j]}"
+                cons.add(tau_s[j] + margin, -ca.inf, limit[j], name)
+                cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
+
+        w = scene.weights
+        cost = w.object * ca.sumsqr(obj_err) + w.motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
+        if options.balance == "uniform":
+            left = sum(gamma_s[k] for k in self.chains[0].candidates)
+            right = sum(gamma_s[k] for k in self.chains[1].candidates)
+            cost = cost + w.balance * (left - right) ** 2
+
+        self.x, self.p = x, p
+        self.f = cost
+        self.g = ca.vertcat(*cons.rows)
+        self.lbg = np.array(cons.lb, dtype=float)
+        self.ubg = np.array(cons.ub, dtype=float)
+        self.row_names = cons.names
+        self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in candidates])
+        self.complementarity_row = cons.names.index("complementarity s - gamma.phi")
+        self.phi_fun = ca.Function("phi", [x, p], [phi])
+        self.g_fun = ca.Function("g", [x, p], [self.g])
+        self.f_fun = ca.Function("f", [x, p], [cost])
+        self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
+        self._derivatives = None
+        self._solver = self._make_solver(options.solver)
+
+    def bounds(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The box on x: joint limits and the step limit on δθ; γ̃ ≥ 0 and s̃ ≥ 0."""
+        lbx = np.concatenate([np.maximum(self.robot.q_min - theta, -STEP_LIMIT), np.zeros(self.nc + 1)])
+        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, STEP_LIMIT), np.full(self.nc + 1, np.inf)])
+        return lbx, ubx
+
+    def phi(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """φ (m) of every candidate at q = θ + δθ."""
+        return np.asarray(self.phi_fun(x, self.params(theta, np.zeros(2)))).ravel()
+
+    def _make_solver(self, kind: str):
+        common = {"print_time": False, "error_on_fail": False}
+        if kind == "ipopt":
+            # no bound relaxation: γ ≥ 0 and the joint limits then hold exactly
+            ipopt = {"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.bound_relax_factor": 0.0}
+            return ca.nlpsol("ipopt", "ipopt", self.nlp, {**common, **ipopt})
+        opts = {
+            **common,
+            "qpsol": "qpoases",
+            "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+            "hessian_approximation": "exact",
+            "convexify_strategy": CONVEXIFY,
+            "max_iter": self.options.max_iter,
+            "tol_pr": TOL_PRIMAL,
+            "tol_du": TOL_DUAL,
+            "min_step_size": 1e-14,
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+        }
+        with silenced_stdout():
+            return self._make_sqp(opts)
+
+    def _make_sqp(self, opts: dict):
+        if self._derivatives is None:
+            plain = ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
+            # the derivatives SQP evaluates every iteration, as C (planner.compiled)
+            self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], "waypoint_nlp")
+        hess, jac = self._derivatives
+        return ca.nlpsol("sqp", "sqpmethod", self.nlp, {**opts, "hess_lag": hess, "jac_fg": jac})
+
+    def params(self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None) -> np.ndarray:
+        w3 = self.scene.weights.slack if w_slack is None else w_slack
+        return np.concatenate([theta, p_des, [self.scene.object_length, w3]])
+
+    def solve(
+        self,
+        theta: np.ndarray,
+        p_des: np.ndarray,
+        x0: np.ndarray | None = None,
+        multipliers: tuple[np.ndarray, np.ndarray] | None = None,
+        w_slack: float | None = None,
+        mode: Mode | None = None,
+    ) -> Solution:
+        """Solve once from x0 (default: all zeros, the paper's start), θ_k = theta, p_o^d = p_des.
+
+        `multipliers` (lam_x, lam_g) warm-start SQP's duals. `mode` (one bool per
+        candidate) pins the contact state through bounds alone: an active candidate
+        gets φ = 0, an inactive one γ = 0, and s = 0 with the complementarity row freed
+        (γᵀφ ≡ 0 there). The full NLP is `mode=None`.
+        """
+        lay = self.layout
+        lbx, ubx = self.bounds(theta)
+        lbg, ubg = self.lbg, self.ubg
+        if mode is not None:
+            lbg, ubg = lbg.copy(), ubg.copy()
+            lbg[self.complementarity_row], ubg[self.complementarity_row] = -np.inf, np.inf
+            ubx[lay.slack] = 0.0
+            for k, active in enumerate(mode):
+                if active:
+                    ubg[self.phi_rows[k]] = 0.0
+                else:
+                    ubx[lay.gamma.start + k] = 0.0
+        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        # inside the box: θ_k may sit a rounding error past a joint limit, and an
+        # SQP step of 1e-8 is below what the QP solvers resolve
+        args["x0"] = np.clip(lay.zeros() if x0 is None else x0, lbx, ubx)
+        if multipliers is not None and self.options.solver == "sqp":
+            args["lam_x0"], args["lam_g0"] = multipliers
+        t0 = time.perf_counter()
+        if self.options.solver == "sqp":
+            # qpOASES reports each infeasible QP on stdout, printLevel "none" or not
+            with silenced_stdout():
+                sol = self._solver(**args)
+        else:
+            sol = self._solver(**args)
+        elapsed = time.perf_counter() - t0
+        try:
+            stats = self._solver.stats()
+        except RuntimeError as exc:
+            # casadi's sqpmethod can fail to build its own stats after a QP failure
+            # ("construction from null"); that is a failed solve, never a crash.
+            stats = {"success": False, "return_status": f"no solver stats ({exc})".splitlines()[0]}
+        if not stats.get("success", False) and self.options.solver == "sqp":
+            # casadi's qpOASES interface hot-starts every QP from the last one and,
+            # after a failed QP, keeps failing ("previous QP is not solved"): start afresh
+            self._solver = self._make_solver("sqp")
+        x = np.asarray(sol["x"]).ravel()
+        return Solution(
+            x=x,
+            q=lay.q(x, theta),
+            gamma=lay.forces(x),
+            slack=lay.slack_value(x),
+            g=np.asarray(sol["g"]).ravel(),
+            lam_x=np.asarray(sol["lam_x"]).ravel(),
+            lam_g=np.asarray(sol["lam_g"]).ravel(),
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "")),
+            iterations=int(stats.get("iter_count", -1)),
+            seconds=elapsed,
+            mode=mode,
+        )

@@ -1,0 +1,101 @@
+"""The waypoint NLP's variable vector and the result of one solve.
+
+The flat vector is sliced here and nowhere else (`Layout`); a solve comes back as a
+`Solution`, with the physical values already unscaled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: s = SLACK_SCALE · s̃: the slack in N·m, O(1) for the solver at the paper's w3 = 1e6
+SLACK_SCALE = 1e-3
+
+#: one bool per candidate: True pins it touching (φ = 0), False unloaded (γ = 0)
+Mode = tuple[bool, ...]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """x = [δθ (n, rad), γ̃ (k), s̃ (1)], scaled so that each is O(1).
+
+    γ = force_scale · γ̃ in N, with force_scale = m_o g (the bar's weight), and
+    s = SLACK_SCALE · s̃ in N·m.
+    """
+
+    n: int  # joints
+    k: int  # contact candidates
+    force_scale: float  # N
+
+    @property
+    def size(self) -> int:
+        return self.n + self.k + 1
+
+    @property
+    def dtheta(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def gamma(self) -> slice:
+        return slice(self.n, self.n + self.k)
+
+    @property
+    def slack(self) -> int:
+        return self.n + self.k
+
+    def zeros(self) -> np.ndarray:
+        return np.zeros(self.size)
+
+    def q(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """q = θ_k + δθ (rad)."""
+        return np.asarray(theta, dtype=float) + x[self.dtheta]
+
+    def forces(self, x: np.ndarray) -> np.ndarray:
+        """γ in N, one per candidate."""
+        return self.force_scale * x[self.gamma]
+
+    def slack_value(self, x: np.ndarray) -> float:
+        """s in N·m."""
+        return SLACK_SCALE * float(x[self.slack])
+
+    def without_slack(self, x: np.ndarray) -> np.ndarray:
+        """x with s̃ = 0: a warm start for a mode-fixed solve, where s is pinned at 0."""
+        out = np.array(x, dtype=float)
+        out[self.slack] = 0.0
+        return out
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One solve of a waypoint's NLP, as qpsolvers' Solution: the primal, the duals and the verdict.
+
+    Attributes:
+        x: the flat variable vector (see Layout).
+        q: (n,) rad, the configuration θ_k + δθ.
+        gamma: (k,) N, the support force magnitude per candidate, ≥ 0; it pushes the
+            link away from its edge (Eq. 8).
+        slack: N·m, the complementarity slack s ≥ γᵀφ.
+        g: the constraint rows' values at x.
+        lam_x, lam_g: casadi's multipliers of the variable bounds and of the rows
+            (λ > 0: the upper bound holds, λ < 0: the lower one).
+        success: the solver's own verdict (the planner re-checks it with Pinocchio).
+        status: the solver's return status, in its words.
+        iterations: solver iterations, summed over the solves that made this one.
+        seconds: solver time, summed likewise.
+        mode: the contact mode it was solved in; None for the full NLP.
+    """
+
+    x: np.ndarray
+    q: np.ndarray
+    gamma: np.ndarray
+    slack: float
+    g: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    seconds: float
+    mode: Mode | None = None

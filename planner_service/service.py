@@ -1,0 +1,311 @@
+"""`glovebox planner`: goals in, previews out, and the approved plan streamed.
+
+- A goal is planned from the robot's measured state. A newer goal supersedes the
+  plan in progress between two waypoints; goals are not queued.
+- The preview goes out on `plan`. Only the bridge approves; its announcement on
+  `approved` starts the stream.
+- The stream interpolates q and γ linearly between waypoints and computes τ by
+  Eq. 10 at every tick, at the control rate.
+- It stops at once on an abort, or when the bridge's liveliness is lost.
+
+The planning and the stream run on their own threads; the Zenoh callbacks only
+store what arrived and wake them.
+"""
+
+from __future__ import annotations
+
+import enum
+import sys
+import threading
+import time
+import uuid
+from contextlib import ExitStack
+
+import numpy as np
+import pinocchio as pin
+import zenoh
+
+from planner.controller import Controller, hand_points
+from planner.errors import PlannerError
+from planner.plan import Plan, Planner
+from planner.trajectory import interpolate, phase_at, segment_times
+from planner.world import load_world
+from planner_service.config import PlannerConfig
+from wire import schema
+from wire.errors import WireError
+from wire.keys import Keys
+from wire.realtime import cpus_awake, prompt_callbacks, realtime
+from wire.session import encoding, open_session
+
+
+class Activity(enum.StrEnum):
+    """What the planner process is doing, as its `status` says (the bridge's mode is another thing)."""
+
+    IDLE = "IDLE"
+    PLANNING = "PLANNING"
+    PREVIEW = "PREVIEW"
+    EXECUTING = "EXECUTING"
+
+
+#: a goal waits this long for the bridge's first state before it is refused (s)
+STATE_WAIT_S = 2.0
+
+
+def preview(plan_id: str, goal_id: int, plan: Plan, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
+    """The Plan message of a planned path."""
+    rows = []
+    for w in plan.waypoints:
+        ev = w.evaluation
+        rows.append(
+            schema.PlanWaypoint(
+                index=w.index,
+                status=w.status,
+                reason=w.reason,
+                q=schema.pack(w.q),
+                tau=schema.pack(ev.tau),
+                gamma=schema.pack(w.gamma),
+                contact_points=schema.pack([c.point for c in ev.contacts]),
+                contact_forces=schema.pack([c.force for c in ev.contacts]),
+                zmp=schema.pack(ev.zmp),
+                fzmp=schema.pack(ev.fzmp),
+                object=schema.pack(ev.object),
+                object_desired=schema.pack(w.desired),
+                hands=schema.pack([h.point for h in ev.hands]),
+            )
+        )
+    return schema.Plan(
+        plan_id=plan_id,
+        goal_id=goal_id,
+        stamp_ns=time.time_ns(),
+        feasible=plan.feasible,
+        reason=plan.reason,
+        joint_names=planner.robot.joint_names,
+        contact_names=[c.name for c in planner.candidates],
+        start_q=schema.pack(plan.start),
+        segment_s=cfg.segment_s,
+        waypoints=rows,
+        plan_ms=plan.ms,
+    )
+
+
+class PlannerService:
+    def __init__(self, cfg: PlannerConfig = PlannerConfig()):
+        self.cfg = cfg
+        self.keys = Keys(cfg.prefix)
+        world = load_world(cfg.scene)
+        self.scene, self.robot = world.scene, world.robot
+        self.planner = Planner(world, cfg.options)
+        self.controller = Controller(self.robot, self.scene, self.planner.candidates)
+        self.data = self.robot.model.createData()
+        self.lock = threading.Lock()
+        self.wake = threading.Event()
+        self.goal: schema.Goal | None = None
+        self.state: schema.State | None = None
+        self.state_seen = threading.Event()
+        self.latest: tuple[schema.Plan, Plan, np.ndarray] | None = None
+        self.stream_stop = threading.Event()
+        self.streaming: threading.Thread | None = None
+        self.bridge_alive = False
+        self.activity = Activity.IDLE
+
+    # -- callbacks -------------------------------------------------------------
+    def on_goal(self, sample: zenoh.Sample) -> None:
+        try:
+            goal = schema.decode(schema.Goal, sample.payload.to_bytes())
+            schema.unpack(goal.target, 2, "goal target")
+        except WireError as exc:
+            self.status(Activity.IDLE, f"refused goal: {exc}")
+            return
+        with self.lock:
+            self.goal = goal
+        self.wake.set()
+
+    def on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            state = schema.decode(schema.State, sample.payload.to_bytes())
+        except WireError:
+            return
+        self.state = state
+        self.state_seen.set()
+        thread = self.streaming
+        if state.mode in schema.STOPPED and thread is not None and thread.is_alive() and not self.stream_stop.is_set():
+            # the bridge rejects everything from here: stop now (once, though states keep coming), and say why
+            self.stream_stop.set()
+            why = f"the bridge is {state.mode} ({state.fault}): streaming stopped"
+            threading.Thread(target=self._stopped, args=(thread, why), daemon=True).start()
+
+    def on_approved(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = schema.decode(schema.Approval, sample.payload.to_bytes())
+        except WireError as exc:
+            self.status(self.activity, f"ignored approval: {exc}")
+            return
+        if not msg.accepted:
+            return
+        latest = self.latest
+        if latest is None or latest[0].plan_id != msg.plan_id or not latest[0].feasible:
+            self.status(self.activity, f"approval of {msg.plan_id} is not for the latest feasible preview; not streaming")
+            return
+        self.start_stream(*latest)
+
+    def on_abort(self, sample: zenoh.Sample) -> None:
+        self.stop_stream("aborted: streaming stopped")
+
+    def on_alive(self, sample: zenoh.Sample) -> None:
+        if str(sample.key_expr) != self.keys.alive("bridge"):
+            return
+        self.bridge_alive = sample.kind == zenoh.SampleKind.PUT
+        if not self.bridge_alive:
+            self.stop_stream("the bridge's liveliness was lost: streaming stopped")
+
+    # -- status ----------------------------------------------------------------
+    def status(self, state: Activity, text: str) -> None:
+        self.activity = state
+        print(f"planner: {state}: {text}", file=sys.stderr if "refused" in text or "lost" in text else sys.stdout, flush=True)
+        msg = schema.Status(process="planner", stamp_ns=time.time_ns(), state=state, text=text)
+        self.status_pub.put(schema.encode(msg))
+
+    # -- planning ----------------------------------------------------------------
+    def _superseded(self, goal_id: int) -> bool:
+        with self.lock:
+            return self.goal is not None and self.goal.goal_id != goal_id
+
+    def plan_goal(self, goal: schema.Goal) -> None:
+        if self.streaming is not None and self.streaming.is_alive():
+            self.status(Activity.EXECUTING, f"goal {goal.goal_id} refused: a plan is executing; wait for it or abort it")
+            return
+        if not self.state_seen.wait(STATE_WAIT_S):
+            self.status(Activity.IDLE, f"goal {goal.goal_id} refused: no state from the bridge in {STATE_WAIT_S} s")
+            return
+        q = schema.unpack(self.state.q, self.robot.nq, "state q")
+        gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
+        pin.framesForwardKinematics(self.robot.model, self.data, q)
+        hands = hand_points(self.robot, self.scene, self.data)
+        start = ((hands[0] + hands[1]) / 2)[:2]
+        target = schema.unpack(goal.target, 2, "goal target")
+        path = self.scene.path_between(start, target)
+        self.status(Activity.PLANNING, f"goal {goal.goal_id}: {len(path)} waypoints to ({target[0]:.3f}, {target[1]:.3f})")
+        plan = self.planner.plan(path, start=q, cancelled=lambda: self._superseded(goal.goal_id))
+        if self._superseded(goal.goal_id):
+            self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
+            return
+        plan_id = f"{goal.goal_id}-{uuid.uuid4().hex[:8]}"
+        msg = preview(plan_id, goal.goal_id, plan, self.planner, self.cfg)
+        self.latest = (msg, plan, gamma0)
+        self.plan_pub.put(schema.encode(msg))
+        if msg.feasible:
+            n, ms = len(plan.waypoints), plan.ms
+            self.status(Activity.PREVIEW, f"plan {plan_id}: {n} waypoints, feasible, planned in {ms:.0f} ms")
+        else:
+            self.status(Activity.PREVIEW, f"plan {plan_id} is NOT feasible: {msg.reason}")
+
+    def planning_loop(self, stop: threading.Event) -> None:
+        done = None
+        while not stop.is_set():
+            if not self.wake.wait(0.1):
+                continue
+            self.wake.clear()
+            with self.lock:
+                goal = self.goal
+            if goal is None or goal is done:
+                continue
+            done = goal
+            try:
+                self.plan_goal(goal)
+            except (PlannerError, WireError) as exc:
+                self.status(Activity.IDLE, f"goal {goal.goal_id} refused: {exc}")
+
+    # -- streaming -----------------------------------------------------------------
+    def start_stream(self, msg: schema.Plan, plan: Plan, gamma0: np.ndarray) -> None:
+        self.stop_stream("")
+        self.stream_stop = threading.Event()
+        self.streaming = threading.Thread(target=self.stream, args=(msg, plan, gamma0, self.stream_stop), daemon=True)
+        self.streaming.start()
+
+    def stop_stream(self, why: str) -> None:
+        thread = self.streaming
+        if thread is not None and thread.is_alive() and not self.stream_stop.is_set():
+            self.stream_stop.set()
+            self._stopped(thread, why)
+        self.stream_stop.set()
+
+    def _stopped(self, thread: threading.Thread, why: str) -> None:
+        """Wait for a stopped stream's thread to end, and say why it stopped."""
+        if threading.current_thread() is not thread:
+            thread.join(1.0)
+        if why:
+            self.status(Activity.IDLE, why)
+
+    def stream(self, msg: schema.Plan, plan: Plan, gamma0: np.ndarray, stop: threading.Event) -> None:
+        """The command stream along [start_q, waypoint 0, …]: Eq. 10 at every tick, on an absolute schedule.
+
+        The path starts at the measured configuration the plan was made from, so the
+        first command is where the robot is, whatever waypoint 0's solve moved.
+        """
+        qs = np.array([plan.start, *(w.q for w in plan.waypoints)])
+        gammas = np.array([gamma0, *(w.gamma for w in plan.waypoints)])
+        durations = segment_times(qs, self.cfg.segment_s)
+        last = len(qs) - 1
+        dt = 1.0 / self.cfg.rate_hz
+        ticks = int(np.ceil(durations.sum() / dt))
+        self.status(Activity.EXECUTING, f"streaming plan {msg.plan_id}: {ticks + 1} commands at {self.cfg.rate_hz:.0f} Hz")
+        t0 = time.perf_counter()
+        for seq in range(ticks + 1):
+            if stop.is_set():
+                return
+            phase = min(phase_at(seq * dt, durations), float(last))
+            q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
+            tau = self.controller(q, gamma)
+            cmd = schema.Command(
+                seq=seq,
+                stamp_ns=time.time_ns(),
+                plan_id=msg.plan_id,
+                q_des=schema.pack(q),
+                tau_ff=schema.pack(tau),
+                phase=phase,
+                final=seq == ticks,
+            )
+            self.cmd_pub.put(schema.encode(cmd))
+            wait = t0 + (seq + 1) * dt - time.perf_counter()
+            if wait > 0:
+                stop.wait(wait)
+        self.status(Activity.IDLE, f"plan {msg.plan_id} streamed to its last waypoint")
+
+    # -- the process -----------------------------------------------------------------
+    def run(self, stop: threading.Event) -> None:
+        prompt_callbacks()
+        # the whole process, before the session opens: a normal-priority thread holding the
+        # GIL (a Zenoh callback) would otherwise stall the real-time stream behind it
+        realtime("planner")
+        k = self.keys
+        with ExitStack() as owned:
+            owned.enter_context(cpus_awake("planner", self.cfg.cpus_awake))
+            session = owned.enter_context(open_session(self.cfg.endpoints))
+            declare = owned.enter_context
+            self.status_pub = declare(session.declare_publisher(k.status, encoding=encoding(schema.Status)))
+            self.plan_pub = declare(
+                session.declare_publisher(
+                    k.plan, encoding=encoding(schema.Plan), congestion_control=zenoh.CongestionControl.BLOCK
+                )
+            )
+            qos = {}
+            if self.cfg.cmd_qos == "realtime":
+                # express: sent at once, not batched; REAL_TIME: ahead of previews and state. DROP, not
+                # BLOCK: with BLOCK one slow subscriber of `cmd` (a recorder, a probe) stalls the
+                # router's forwarding, and the bridge's watchdog fires; a dropped tick is one the
+                # bridge's seq check and watchdog already handle.
+                qos = dict(congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True)
+            self.cmd_pub = declare(session.declare_publisher(k.cmd, encoding=encoding(schema.Command), **qos))
+            declare(session.declare_subscriber(k.goal, self.on_goal))
+            declare(session.declare_subscriber(k.state, self.on_state))
+            declare(session.declare_subscriber(k.approved, self.on_approved))
+            declare(session.declare_subscriber(k.abort, self.on_abort))
+            declare(session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True))
+            declare(session.liveliness().declare_token(k.alive("planner")))
+            worker = threading.Thread(target=self.planning_loop, args=(stop,), daemon=True)
+            worker.start()
+            # on the way out, before the session closes: the stream stops and the worker ends
+            owned.callback(worker.join, 2.0)
+            owned.callback(lambda: self.stream_stop.set())  # the stream running then, not the first
+            self.status(Activity.IDLE, "planner up: waiting for a goal")
+            stop.wait()

@@ -1,0 +1,37 @@
+"""Well-formed wire messages for the app's tests: a bridge state and a planner preview."""
+
+import time
+
+import numpy as np
+
+from wire import schema
+
+N, K = 8, 4
+
+
+def state(mode="IDLE", gamma=None) -> schema.State:
+    z = schema.pack
+    return schema.State(
+        seq=0, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id="", q=z(np.zeros(N)), tau=z(np.ones(N)),
+        contact_forces=z(np.zeros((K, 3))), contact_points=z(np.zeros((K, 3))), gamma=z(np.zeros(K) if gamma is None else gamma),
+        zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(np.zeros(3)), hands=z(np.zeros((2, 3))), phase=0.0,
+        fault="", clamped=[], accepted=0, rejected=0, last_reject="",
+    )  # fmt: skip
+
+
+def plan(goal_id, feasible=True, reason="") -> schema.Plan:
+    z = schema.pack
+    wps = [
+        schema.PlanWaypoint(
+            index=i, status="solved" if feasible or i == 0 else "failed",
+            reason="" if feasible or i == 0 else "ZMP 0.1600 m from the centre, outside the safe circle r_s = 0.15",
+            q=z(np.zeros(N)), tau=z(np.zeros(N)), gamma=z(np.zeros(K)), contact_points=z(np.zeros((K, 3))),
+            contact_forces=z(np.zeros((K, 3))), zmp=z(np.zeros(2)), fzmp=z(np.zeros(2)), object=z(np.zeros(3)),
+            object_desired=z(np.zeros(2)), hands=z(np.zeros((2, 3))),
+        )
+        for i in range(3)
+    ]  # fmt: skip
+    return schema.Plan(
+        plan_id=f"p{goal_id}", goal_id=goal_id, stamp_ns=0, feasible=feasible, reason=reason, joint_names=[], contact_names=[],
+        start_q=z(np.zeros(N)), segment_s=0.5, waypoints=wps,
+    )  # fmt: skip

@@ -1,0 +1,144 @@
+"""The GUI's callbacks on a real viser server: every click is re-checked on the server."""
+
+import socket
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import viser
+
+from app.gui import Gui
+from app.service import start_server
+from app.supervisor import Supervisor
+from tests.app.messages import plan as _plan
+from tests.app.messages import state as _state
+from wire.errors import SessionError
+
+
+class Recorder:
+    def __init__(self, approve=(True, "accepted")):
+        self.goals, self.approvals, self.aborts, self.resets = [], [], [], []
+        self.answer = approve
+
+    def send_goal(self, goal):
+        self.goals.append(goal)
+
+    def approve(self, plan_id, who):
+        self.approvals.append((plan_id, who))
+        return self.answer
+
+    def abort(self, who, reason):
+        self.aborts.append((who, reason))
+
+    def reset(self, who):
+        self.resets.append(who)
+
+
+class Client:
+    def __init__(self, cid):
+        self.client_id, self.notes = cid, []
+
+    def add_notification(self, title, body, **kw):
+        self.notes.append((title, body))
+
+
+@pytest.fixture
+def gui(planner):
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    robot, scene = planner.robot, planner.scene
+    sup = Supervisor(robot.joint_names, [c.arm for c in planner.candidates], robot.effort_limit, plot_period=0.0)
+    sup.on_alive("bridge", True)
+    actions = Recorder()
+    g = Gui(server, scene, robot.urdf, planner.candidates, robot.arm_height, sup, actions)
+    yield g, sup, actions
+    server.stop()
+
+
+def _event(cid, phase="end"):
+    return SimpleNamespace(client=Client(cid), phase=phase)
+
+
+def test_an_observers_clicks_do_nothing_but_say_why(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    goal = sup.release_goal("1", [0.0, 0.9])
+    sup.on_plan(_plan(goal.goal_id))
+    sup.on_state(_state())
+    e = _event("2")
+    g._approve(e)
+    g._released(e)
+    assert actions.approvals == [] and actions.goals == []
+    assert [t for t, _ in e.client.notes] == ["Not approved", "Target not sent"]
+    assert "observer" in e.client.notes[0][1]
+
+
+def test_the_holder_approves_the_current_preview(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    g.gizmo.position = (0.05, 0.9, g.arm_z)
+    g._released(_event("1", phase="update"))
+    assert actions.goals == []  # not while dragging
+    g._released(_event("1"))
+    (goal,) = actions.goals
+    assert goal.goal_id == 1
+    sup.on_plan(_plan(goal.goal_id))
+    sup.on_state(_state())
+    g.refresh()
+    assert not g.approve.disabled
+    e = _event("1")
+    g._approve(e)
+    assert actions.approvals == [("p1", "app:1")] and e.client.notes[0][0] == "Approved"
+
+
+def test_a_bridge_refusal_reaches_the_browser(gui):
+    g, sup, actions = gui
+    actions.answer = (False, "plan p1 is stale: the latest plan seen is p2")
+    sup.connected("1")
+    goal = sup.release_goal("1", [0.0, 0.9])
+    sup.on_plan(_plan(goal.goal_id))
+    sup.on_state(_state())
+    e = _event("1")
+    g._approve(e)
+    assert e.client.notes == [("The bridge refused", "plan p1 is stale: the latest plan seen is p2")]
+
+
+def test_an_infeasible_preview_disables_approve_and_names_the_constraint(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    goal = sup.release_goal("1", [0.0, 1.8])
+    sup.on_plan(_plan(goal.goal_id, feasible=False, reason="waypoint 1: ..."))
+    sup.on_state(_state())
+    g.refresh()
+    assert g.approve.disabled
+    assert g.goal_mark.color == (220, 40, 40)
+    assert "NOT feasible" in g.preview_text.content and "outside the safe circle" in g.preview_text.content
+    g._approve(_event("1"))
+    assert actions.approvals == []
+
+
+def test_abort_is_for_everyone(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    g._abort(_event("2"), "E-STOP")
+    assert actions.aborts == [("app:2", "E-STOP")]
+
+
+def test_live_state_draws_forces_and_trails(gui):
+    g, sup, actions = gui
+    gamma = np.array([0.0, 12.0, 12.0, 0.0])
+    for _ in range(3):
+        sup.on_state(_state(gamma=gamma))
+        g.refresh()
+    assert g.arrows.visible and g.labels[1].visible and g.labels[1].text == "12.0 N"
+    assert not g.labels[0].visible
+    assert g.candidate_marks[1].color == (255, 140, 0)
+    assert "FZMP" in g.status.content
+
+
+def test_a_busy_gui_port_is_an_error_not_a_move():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(SessionError, match=f"cannot listen on tcp/127.0.0.1:{port}"):
+            start_server("127.0.0.1", port)

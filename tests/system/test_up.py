@@ -1,0 +1,68 @@
+"""`glovebox up`: the processes start, a busy port is an error, and SIGTERM leaves nothing running."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+from glovebox.harness import REPO, free_port, try_open, wait_for
+from wire.keys import Keys
+
+
+def _running(prefix: str) -> list[int]:
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and prefix.encode() in (d / "cmdline").read_bytes():
+                pids.append(int(d.name))
+        except OSError:
+            pass
+    return pids
+
+
+def _up(*args):
+    cmd = [sys.executable, "-m", "glovebox.cli", "up", *args]
+    return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
+    port, prefix = free_port(), f"test/{uuid.uuid4().hex[:8]}"
+    router = f"tcp/127.0.0.1:{port}"
+    proc = _up("--router", router, "--port", str(free_port()), "--prefix", prefix, "--recordings", str(tmp_path))
+    alive = {}
+    try:
+        session = wait_for(lambda: try_open(router), 60, "the router of glovebox up")
+        with session:
+            sub = session.liveliness().declare_subscriber(
+                Keys(prefix).alive_all, lambda s: alive.update({str(s.key_expr).rsplit("/", 1)[-1]: True}), history=True
+            )
+            wait_for(lambda: alive.get("planner") and alive.get("bridge"), 60, "planner and bridge liveliness")
+            sub.undeclare()
+        assert len(_running(prefix)) == 5  # up, bridge, recorder, planner, app
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=5)
+        wait_for(lambda: not _running(prefix), 2.0 - (time.monotonic() - t0), "every child to exit")
+        assert time.monotonic() - t0 <= 2.0
+        assert "http://127.0.0.1:" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in _running(prefix):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_a_busy_port_is_a_clear_error_not_a_silent_move():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        busy = s.getsockname()[1]
+        for args in (["--router", f"tcp/127.0.0.1:{busy}"], ["--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(busy)]):
+            proc = _up(*args)
+            out, err = proc.communicate(timeout=30)
+            assert proc.returncode == 2
+            assert f"cannot listen on tcp/127.0.0.1:{busy}" in err and "Address already in use" in err
