@@ -49,7 +49,7 @@ FLOOR_Z = 0.002
 
 class Actions(Protocol):
     def send_goal(self, goal: schema.Goal) -> None: ...
-    def approve(self, plan_id: str, who: str) -> tuple[bool, str]: ...
+    def approve(self, plan_id: str, digest: str, who: str) -> tuple[bool, str]: ...
     def abort(self, who: str, reason: str) -> None: ...
     def reset(self, who: str) -> None: ...
 
@@ -238,8 +238,8 @@ class Gui:
         if not ok:
             self._notify(client, "Not approved", why)
             return
-        plan_id = self.sup.preview.plan_id
-        accepted, reason = self.actions.approve(plan_id, f"{self.sup.who}:{client.client_id}")
+        plan_id, digest = self.sup.preview.plan_id, self.sup.preview.digest
+        accepted, reason = self.actions.approve(plan_id, digest, f"{self.sup.who}:{client.client_id}")
         if accepted:
             self.sup.approved(plan_id)
             self._notify(client, "Approved", f"plan {plan_id} is executing", color="green")

@@ -32,7 +32,7 @@ class Refuse:
     def send_goal(self, goal) -> None:
         raise AppError("replay: no goals are sent")
 
-    def approve(self, plan_id: str, who: str) -> tuple[bool, str]:
+    def approve(self, plan_id: str, digest: str, who: str) -> tuple[bool, str]:
         return False, "replay: nothing can be approved"
 
     def abort(self, who: str, reason: str) -> None:

@@ -6,7 +6,6 @@ draws at REFRESH_HZ; the viser callbacks send through `ZenohActions`.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from contextlib import ExitStack
@@ -22,7 +21,8 @@ from planner.world import load_world
 from wire import schema
 from wire.errors import SessionError, WireError
 from wire.keys import Keys
-from wire.session import check_free, encoding, open_session
+from wire.log import Log
+from wire.session import check_free, encoding, open_session, payload
 
 REFRESH_HZ = 25.0
 APPROVE_TIMEOUT_S = 2.0
@@ -47,13 +47,13 @@ class ZenohActions:
     def send_goal(self, goal: schema.Goal) -> None:
         self.goal_pub.put(schema.encode(goal))
 
-    def approve(self, plan_id: str, who: str) -> tuple[bool, str]:
-        req = schema.encode(schema.ApproveRequest(plan_id=plan_id, who=who))
+    def approve(self, plan_id: str, digest: str, who: str) -> tuple[bool, str]:
+        req = schema.encode(schema.ApproveRequest(plan_id=plan_id, digest=digest, who=who))
         for reply in self.session.get(self.keys.approve, payload=req, timeout=APPROVE_TIMEOUT_S):
             if reply.ok is None:
                 return False, f"the bridge answered with an error: {reply.err.payload.to_string()}"
             try:
-                ans = schema.decode(schema.ApproveReply, reply.ok.payload.to_bytes())
+                ans = schema.decode(schema.ApproveReply, payload(reply.ok, schema.ApproveReply))
             except WireError as exc:
                 return False, f"unreadable answer from the bridge: {exc}"
             return ans.accepted, ans.reason
@@ -86,18 +86,24 @@ class App:
         robot = self.robot
         self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit)
         self.dirty = threading.Event()
+        self.log = Log("app")
 
     def _store(self, cls, into):
+        """A callback that decodes and stores; it never raises into Zenoh, whatever arrives."""
+
         def cb(sample: zenoh.Sample) -> None:
             try:
-                into(schema.decode(cls, sample.payload.to_bytes()))
+                data = payload(sample, cls)
+                into(schema.decode(cls, data), data)
             except (WireError, PlannerError) as exc:
-                print(f"app: ignored a {cls.SCHEMA}: {exc}", file=sys.stderr, flush=True)
+                self.log(f"ignored a {cls.SCHEMA}: {exc}")
+            except Exception as exc:  # a bug of ours on a payload nobody foresaw: the GUI goes on
+                self.log(f"{cls.SCHEMA}: {type(exc).__name__}: {exc}")
 
         return cb
 
-    def _on_plan(self, plan: schema.Plan) -> None:
-        if self.sup.on_plan(plan):
+    def _on_plan(self, plan: schema.Plan, payload: bytes) -> None:
+        if self.sup.on_plan(plan, schema.digest(payload)):
             self.dirty.set()
 
     def _alive(self, sample: zenoh.Sample) -> None:
@@ -112,9 +118,9 @@ class App:
             declare = owned.enter_context
             actions = ZenohActions(session, k, owned)
             gui = Gui(server, self.scene, self.robot.urdf, self.candidates, self.robot.arm_height, self.sup, actions)
-            declare(session.declare_subscriber(k.state, self._store(schema.State, self.sup.on_state)))
+            declare(session.declare_subscriber(k.state, self._store(schema.State, lambda m, _: self.sup.on_state(m))))
             declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))
-            declare(session.declare_subscriber(k.status, self._store(schema.Status, self.sup.on_status)))
+            declare(session.declare_subscriber(k.status, self._store(schema.Status, lambda m, _: self.sup.on_status(m))))
             declare(session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True))
             declare(session.liveliness().declare_token(k.alive("app")))
             print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)

@@ -44,6 +44,7 @@ class Preview:
     """A plan, decoded for drawing."""
 
     plan_id: str
+    digest: str  # of its bytes as they came: what an approval of it names
     goal_id: int
     feasible: bool
     reason: str
@@ -58,11 +59,12 @@ class Preview:
     reasons: list[str]
 
     @classmethod
-    def of(cls, plan: schema.Plan, n: int, k: int) -> Preview:
+    def of(cls, plan: schema.Plan, n: int, k: int, digest: str = "") -> Preview:
         u = schema.unpack
         ws = plan.waypoints
         return cls(
             plan_id=plan.plan_id,
+            digest=digest,
             goal_id=plan.goal_id,
             feasible=plan.feasible,
             reason=plan.reason,
@@ -183,12 +185,12 @@ class Supervisor:
             self.goal, self.planning, self.preview = xy, True, None
             return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=f"{self.who}:{client}")
 
-    def on_plan(self, plan: schema.Plan) -> bool:
-        """Take a preview if it is for the current goal; older ones are dropped."""
+    def on_plan(self, plan: schema.Plan, digest: str = "") -> bool:
+        """Take a preview (with the digest of its bytes) if it is for the current goal; older ones are dropped."""
         with self.lock:
             if plan.goal_id != self.goal_id:
                 return False
-            self.preview = Preview.of(plan, self.n, self.k)
+            self.preview = Preview.of(plan, self.n, self.k, digest)
             self.planning = False
             return True
 

@@ -56,7 +56,7 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
         size = (sum(f.stat().st_size for f in out.glob("*.mcap")) - size0) if record else 0
     finally:
         stack.close()
-    seq, stamp, recv = np.load(stats).T
+    seq, stamp, recv, busy = np.load(stats).T
     lat = (recv - stamp) / 1e6
     ended = end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}"
     return {

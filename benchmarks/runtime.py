@@ -73,7 +73,7 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
             end = stack.state
     finally:
         stack.close()
-    seq, stamp, recv = np.load(stats).T
+    seq, stamp, recv, busy = np.load(stats).T
     lat = (recv - stamp) / 1e6
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
@@ -88,6 +88,8 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
         "rejected": end.rejected,
         "ended": end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}",
         "gap_max": np.max(np.diff(recv)) / 1e6,
+        "busy_p50": np.median(busy) / 1e6,
+        "busy_p99": np.percentile(busy, 99) / 1e6,
     }
 
 
@@ -187,17 +189,20 @@ def main() -> None:
         "",
         "Bridge, planner and app as processes on 127.0.0.1 (bridge as router), a headless Chromium showing the",
         "GUI throughout (software WebGL: it takes most of a core), and a probe client decoding every state and command.",
+        "Bridge per command: its time in the command callback (decode, every check of bridge.safety, the robot), on",
+        "its own clock.",
         "",
         f"Command stream, {args.seconds:g} s of the paper path per row:",
         "",
         "| rate | cmd QoS | commands | latency p50 (ms) | p99 | max | jitter p99 (ms) | longest gap (ms) | lost "
-        "| rejected | ended |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| rejected | bridge per command p50 (ms) | p99 | ended |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in streams:
         lines.append(
             f"| {r['rate']:.0f} Hz | {r['qos']} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | {r['max']:.2f} | "
-            f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['rejected']} | {r['ended']} |"
+            f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['rejected']} | {r['busy_p50']:.3f} | "
+            f"{r['busy_p99']:.3f} | {r['ended']} |"
         )
     for rate in (500.0, 1000.0):
         ours, base = (next(r for r in streams if r["rate"] == rate and r["qos"] == q) for q in ("realtime", "default"))

@@ -35,8 +35,8 @@ class Backend(Protocol):
     def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
         """Track q_des with feed-forward torque tau (already checked and clamped by the bridge)."""
 
-    def hold(self) -> None:
-        """Hold the current configuration; no further motion until the next command."""
+    def hold(self, tau: np.ndarray) -> None:
+        """Hold the current configuration with this torque (the bridge's own, Eq. 10); no motion until the next command."""
 
     def measure(self) -> Measurement: ...
 

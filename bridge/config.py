@@ -25,5 +25,6 @@ class BridgeConfig:
     q_noise: float = 0.0  # simulated joint sensor noise, rad (std)
     force_noise: float = 0.0  # simulated support-force sensor noise, N (std)
     seed: int | None = None
+    fail_after: int | None = None  # simulated: the robot's interface fails at this command, and stays failed
     stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
     cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (wire.realtime)

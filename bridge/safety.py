@@ -2,20 +2,39 @@
 
 `Guard` is a plain state machine over numpy arrays and nanosecond times, with no
 Zenoh in it, so every rule is tested directly. The bridge service feeds it the
-messages and the clock, and sends the robot only what it returns. Its modes are
-the wire's (wire.schema.Mode).
+messages and its monotonic clock, and sends the robot only what it returns. Its
+modes are the wire's (wire.schema.Mode).
+
+Every message may lie. The guard holds a command to the plan the bridge verified
+itself (bridge.verify) and to its own monotonic clock:
+- seq only increases, by no more than seq_slack plus two per stream period since
+  the last accepted command, and its stream time (seq / rate) runs no faster than
+  the bridge's clock from the first command on (max_age of slack: that first one
+  may have come late);
+- the phase is the plan's at that seq: the bridge derives it (planner.trajectory),
+  so a command cannot jump ahead on the path;
+- a command is stale when it arrived more than max_age after the freshest of its
+  stream: the sender's stamps are compared with each other on the bridge's clock,
+  so no skew between the machines' clocks and no step of the bridge's wall clock
+  enters (a step of the sender's clock makes its commands stale or "from the
+  future", and the watchdog holds);
+- q_des stays on the path at its phase, within the joint limits, at no more than
+  the URDF's joint velocities between accepted commands;
+- tau_ff is the verified Eq. 10 torque at its phase, within tau_relative + tau_absolute.
 """
 
 from __future__ import annotations
 
+import collections
 import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge.verify import VerifiedPlan
 from planner.trajectory import interpolate
-from wire.schema import LATCHED, MOVING, Mode
+from wire.schema import LATCHED, MOVING, Mode, clip
 
 
 @dataclass(frozen=True)
@@ -25,9 +44,20 @@ class Rules:
     path_tolerance: float = 0.02  # rad, |q_des − the approved path at its phase|∞
     max_step: float = 0.02  # rad, |q_des − previous q_des|∞ between two commands
     start_tolerance: float = 0.02  # rad, |plan start − measured q|∞ to approve
+    #: N, a plan's starting support against the measured one, to approve: 10% of it plus this
+    #: (the sensor's noise, 0.5 N in the simulator's test of it, four times over)
+    start_force_tolerance: float = 2.0
     watchdog_ms: float = 20.0  # no valid command for this long while executing → HOLD
-    max_age_ms: float = 50.0  # a command older (or further in the future) than this is stale
+    max_age_ms: float = 50.0  # a command this much older (or newer) than the freshest of its stream is refused
     first_command_ms: float = 1000.0  # ARMED with no stream for this long → HOLD
+    #: tau_ff may differ from the verified Eq. 10 torque by this share of it plus tau_absolute (N·m), per
+    #: joint: the stream computes Eq. 10 at its own (q, γ), the bridge interpolates its samples (0.005 N·m
+    #: apart on the paper path), so 1 N·m absorbs that and small torques, 10% refuses 2× and more
+    tau_relative: float = 0.10
+    tau_absolute: float = 1.0
+    #: seq may jump by this many, plus two per stream period since the last accepted command: a lost
+    #: tick is a jump of 2, and one forged seq locks the stream out for no more than this many periods
+    seq_slack: int = 4
 
 
 @dataclass(frozen=True)
@@ -37,6 +67,7 @@ class Limits:
     q_min: np.ndarray  # (n,) rad
     q_max: np.ndarray  # (n,) rad
     effort: np.ndarray  # (n,) N·m
+    velocity: np.ndarray  # (n,) rad/s
     safe_radius: float  # m
     rules: Rules = Rules()
 
@@ -65,14 +96,28 @@ class Decision:
     final: bool = False
 
 
-@dataclass(frozen=True)
-class ApprovedPlan:
-    plan_id: str
-    path: np.ndarray  # (waypoints, n)
+@dataclass
+class Stream:
+    """What the guard knows of the approved plan's stream, on the bridge's monotonic clock (ns)."""
+
+    plan: VerifiedPlan
+    armed_ns: int
+    offset_ns: int  # the freshest (receipt − sender stamp) seen, the plan's own included
+    start_ns: int | None = None  # the first command's receipt − seq / rate: when the stream began
+    last_seq: int = -1
+    last_phase: float = 0.0
+    last_q: np.ndarray | None = None
+    last_ns: int = 0  # receipt of the last accepted command
+
+
+#: plan ids remembered, to refuse other content under an id already seen
+SEEN_PLANS = 256
+#: a command's phase against the one the bridge derives for its seq (the same float arithmetic: rounding)
+PHASE_TOL = 1e-9
 
 
 class Guard:
-    def __init__(self, limits: Limits, joint_names: list[str]):
+    def __init__(self, limits: Limits, joint_names: list[str], contacts: int = 0):
         self.limits = limits
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
@@ -80,16 +125,16 @@ class Guard:
         self._mode = Mode.IDLE
         self.mode_since_ns = time.time_ns()
         self.fault = ""
-        self.latest: tuple[str, bool, np.ndarray | None] | None = None  # (plan id, feasible, path) last seen
-        self.approved: ApprovedPlan | None = None
-        self.last_seq = -1
-        self.last_phase = 0.0
-        self.last_q: np.ndarray | None = None
-        self.last_valid_ns = 0
-        self.armed_ns = 0
+        self.latest: tuple[str, str, int, int] | None = None  # (plan id, digest, receipt ns, sender stamp ns)
+        self.seen: collections.OrderedDict[str, str] = collections.OrderedDict()  # plan id → digest
+        self.stream: Stream | None = None  # while MOVING
+        self.support = np.zeros(contacts)  # (k,) N: the support to hold with: the verified plan's at the last phase
+        self.phase = 0.0
+        self.plan_id = ""
         self.accepted = 0
         self.rejected = 0
         self.last_reject = ""
+        self.refusals: collections.Counter[str] = collections.Counter()
         self.clamped: list[str] = []
 
     @property
@@ -98,131 +143,203 @@ class Guard:
 
     @mode.setter
     def mode(self, mode: Mode) -> None:
-        # when the robot entered this mode, for the supervisor and for the abort/hold latency figures
+        # when the robot entered this mode, on the wall clock: for the supervisor and the latency figures
         if mode != self._mode:
             self._mode, self.mode_since_ns = mode, time.time_ns()
 
-    # -- plans and approval -------------------------------------------------
-    def saw_plan(self, plan_id: str, feasible: bool, path: np.ndarray | None) -> None:
-        """A plan on `plan`; only the latest one seen may be approved."""
+    def refuse(self, rule: str, reason: str) -> str:
+        """Count a refusal under its rule; returns the reason."""
         with self.lock:
-            self.latest = (plan_id, feasible, None if path is None else np.array(path, dtype=float))
+            self.refusals[rule] += 1
+            return reason
 
-    def approve(self, plan_id: str, q_measured: np.ndarray, now_ns: int) -> tuple[bool, str]:
+    # -- plans and approval -------------------------------------------------
+    def saw_plan(self, plan_id: str, digest: str, received_ns: int, stamp_ns: int) -> str:
+        """A plan on `plan`; only the latest one seen may be approved. Returns why it is refused, or ""."""
+        with self.lock:
+            known = self.seen.get(plan_id)
+            if known is not None and known != digest:
+                return self.refuse(
+                    "plan-id-reused",
+                    f"plan {plan_id} was already seen with other content ({known[:12]}…, this is {digest[:12]}…): refused",
+                )
+            self.seen[plan_id] = digest
+            self.seen.move_to_end(plan_id)
+            while len(self.seen) > SEEN_PLANS:
+                self.seen.popitem(last=False)
+            self.latest = (plan_id, digest, received_ns, stamp_ns)
+            return ""
+
+    def may_approve(self, plan_id: str, digest: str) -> str:
+        """Why approving this plan now is refused, before the bridge verifies it; "" when it may be."""
         with self.lock:
             if self.mode in LATCHED:
-                return False, f"the bridge is {self.mode.value} ({self.fault}); reset it first"
+                return self.refuse("approve-latched", f"the bridge is {self.mode.value} ({self.fault}); reset it first")
             if self.mode in MOVING:
-                return False, f"plan {self.approved.plan_id} is executing; abort it first"
+                return self.refuse("approve-moving", f"plan {self.plan_id} is executing; abort it first")
             if self.latest is None:
-                return False, "no plan has been seen on `plan`"
-            latest_id, feasible, path = self.latest
+                return self.refuse("approve-unknown", "no plan has been seen on `plan`")
+            latest_id, latest_digest = self.latest[:2]
             if plan_id != latest_id:
-                return False, f"plan {plan_id} is stale: the latest plan seen is {latest_id}"
-            if not feasible or path is None:
-                return False, f"plan {plan_id} is not feasible"
-            if path.ndim != 2 or path.shape[1] != self.n or len(path) < 2:
-                return False, f"plan {plan_id} has a path of shape {path.shape}, expected (>= 2, {self.n})"
-            off = float(np.max(np.abs(path[0] - q_measured)))
+                return self.refuse("approve-stale", f"plan {plan_id} is stale: the latest plan seen is {latest_id}")
+            if digest != latest_digest:
+                return self.refuse(
+                    "approve-digest",
+                    f"plan {plan_id} as shown ({digest[:12]}…) is not the plan the bridge has ({latest_digest[:12]}…)",
+                )
+            return ""
+
+    def approve(self, plan: VerifiedPlan, q_measured: np.ndarray, now_ns: int) -> tuple[bool, str]:
+        """Approve a plan the bridge verified, if it is still the latest and starts where the robot is."""
+        with self.lock:
+            refused = self.may_approve(plan.plan_id, plan.digest)
+            if refused:
+                return False, refused
+            off = float(np.max(np.abs(plan.path[0] - q_measured)))
             if off > self.limits.rules.start_tolerance:
-                return False, f"plan {plan_id} starts {off:.3f} rad from the measured configuration; plan again"
-            if np.any(path < self.limits.q_min - 1e-9) or np.any(path > self.limits.q_max + 1e-9):
-                return False, f"plan {plan_id} leaves the joint limits"
-            self.approved = ApprovedPlan(plan_id, path)
-            self.mode, self.fault = Mode.ARMED, ""
-            self.last_seq, self.last_phase = -1, 0.0
-            self.last_q = np.array(q_measured, dtype=float)
-            self.armed_ns = self.last_valid_ns = now_ns
+                reason = f"plan {plan.plan_id} starts {off:.3f} rad from the measured configuration; plan again"
+                return False, self.refuse("approve-start", reason)
+            _, _, received_ns, stamp_ns = self.latest
+            self.stream = Stream(plan, armed_ns=now_ns, offset_ns=received_ns - stamp_ns, last_q=plan.path[0], last_ns=now_ns)
+            self.mode, self.fault, self.plan_id, self.phase = Mode.ARMED, "", plan.plan_id, 0.0
+            self.support = plan.support_at(0.0)
             return True, "accepted"
 
     # -- the command stream -------------------------------------------------
-    def _reject(self, reason: str) -> Decision:
+    def _reject(self, rule: str, reason: str) -> Decision:
         self.rejected += 1
+        self.refusals[rule] += 1
         self.last_reject = reason
         return Decision(False, reason)
 
     def command(self, seq: int, stamp_ns: int, plan_id: str, q_des, tau_ff, phase: float, final: bool, now_ns: int) -> Decision:
-        """Check one command; accepted ones come back with the torque clamped to the limits."""
+        """Check one command, received at now_ns (monotonic); accepted ones come back with the torque clamped."""
         with self.lock:
-            lim = self.limits
-            if self.mode not in MOVING or self.approved is None:
-                return self._reject(f"cmd seq {seq}: the bridge is {self.mode.value}, no approved plan to execute")
-            if plan_id != self.approved.plan_id:
-                return self._reject(f"cmd seq {seq}: plan {plan_id!r} is not the approved plan {self.approved.plan_id}")
-            if seq <= self.last_seq:
-                return self._reject(f"cmd seq {seq}: out of order or replayed (last accepted {self.last_seq})")
-            age = now_ns - stamp_ns
-            if abs(age) > lim.max_age_ns:
-                return self._reject(
-                    f"cmd seq {seq}: stale, stamped {age / 1e6:.1f} ms from now (limit {lim.max_age_ns / 1e6:.0f} ms)"
-                )
+            lim, rules, st = self.limits, self.limits.rules, self.stream
+            if self.mode not in MOVING or st is None:
+                why = f"cmd seq {seq}: the bridge is {self.mode.value}, no approved plan to execute"
+                return self._reject("not-approved", why)
+            if plan_id != st.plan.plan_id:
+                return self._reject("plan", f"cmd seq {seq}: plan {plan_id!r} is not the approved plan {st.plan.plan_id}")
+            plan = st.plan
+            if seq <= st.last_seq:
+                return self._reject("seq", f"cmd seq {seq}: out of order or replayed (last accepted {st.last_seq})")
+            first = st.last_seq < 0
+            periods = 0.0 if first else (now_ns - st.last_ns) * plan.rate_hz / 1e9
+            if seq > max(st.last_seq, 0) + rules.seq_slack + 2 * periods:
+                why = f"cmd seq {seq}: jumps from {st.last_seq}, more than the time since the last command allows"
+                return self._reject("seq", why)
+            stream_ns = int(seq * 1e9 / plan.rate_hz)
+            start_ns = now_ns - stream_ns if st.start_ns is None else st.start_ns
+            if stream_ns > now_ns - start_ns + lim.max_age_ns:
+                ahead = (stream_ns - (now_ns - start_ns)) / 1e6
+                return self._reject("seq", f"cmd seq {seq}: {ahead:.1f} ms ahead of its stream's start on the bridge's clock")
+            offset = now_ns - stamp_ns
+            age = offset - st.offset_ns
+            if age > lim.max_age_ns:
+                why = f"cmd seq {seq}: stale, {age / 1e6:.1f} ms older than its stream (limit {rules.max_age_ms:.0f} ms)"
+                return self._reject("stale", why)
+            if age < -lim.max_age_ns:
+                return self._reject("stale", f"cmd seq {seq}: stamped {-age / 1e6:.1f} ms in the future of its stream")
             q_des, tau_ff = np.asarray(q_des, dtype=float), np.asarray(tau_ff, dtype=float)
             if q_des.shape != (self.n,) or tau_ff.shape != (self.n,):
-                return self._reject(f"cmd seq {seq}: q_des {q_des.shape} and tau_ff {tau_ff.shape} must both be ({self.n},)")
+                why = f"cmd seq {seq}: q_des {q_des.shape} and tau_ff {tau_ff.shape} must both be ({self.n},)"
+                return self._reject("shape", why)
             if not (np.all(np.isfinite(q_des)) and np.all(np.isfinite(tau_ff)) and np.isfinite(phase)):
-                return self._reject(f"cmd seq {seq}: NaN or infinity in q_des, tau_ff or phase")
-            last = len(self.approved.path) - 1
-            if not (self.last_phase - 1e-9 <= phase <= last + 1e-9):
-                return self._reject(f"cmd seq {seq}: phase {phase:.3f} outside [{self.last_phase:.3f}, {last}]")
+                return self._reject("nan", f"cmd seq {seq}: NaN or infinity in q_des, tau_ff or phase")
+            expected = plan.phase_of(seq)
+            if abs(phase - expected) > PHASE_TOL:
+                return self._reject("phase", f"cmd seq {seq}: phase {phase:.4f}, but the plan is at {expected:.4f} at this seq")
             if np.any(q_des < lim.q_min - 1e-9) or np.any(q_des > lim.q_max + 1e-9):
                 j = int(np.argmax(np.maximum(lim.q_min - q_des, q_des - lim.q_max)))
-                return self._reject(f"cmd seq {seq}: {self.joint_names[j]} at {q_des[j]:.3f} rad is outside its limits")
-            stray = np.abs(q_des - interpolate(self.approved.path, min(phase, last)))
-            if stray.max() > lim.rules.path_tolerance:
+                return self._reject(
+                    "joint-limit", f"cmd seq {seq}: {self.joint_names[j]} at {q_des[j]:.3f} rad is outside its limits"
+                )
+            stray = np.abs(q_des - interpolate(plan.path, min(phase, plan.last)))
+            if stray.max() > rules.path_tolerance:
                 j = int(np.argmax(stray))
                 return self._reject(
+                    "path",
                     f"cmd seq {seq}: {self.joint_names[j]} strays {stray[j]:.3f} rad from the approved path "
-                    f"(tolerance {lim.rules.path_tolerance})"
+                    f"(tolerance {rules.path_tolerance})",
                 )
-            step = np.abs(q_des - self.last_q)
-            if step.max() > lim.rules.max_step:
+            step = np.abs(q_des - st.last_q)
+            if step.max() > rules.max_step:
                 j = int(np.argmax(step))
-                return self._reject(f"cmd seq {seq}: {self.joint_names[j]} jumps {step[j]:.3f} rad (limit {lim.rules.max_step})")
+                why = f"cmd seq {seq}: {self.joint_names[j]} jumps {step[j]:.3f} rad (limit {rules.max_step})"
+                return self._reject("jump", why)
+            dt = max((now_ns - st.last_ns) / 1e9, 1.0 / plan.rate_hz)
+            speed = step / dt
+            if np.any(speed > lim.velocity):
+                j = int(np.argmax(speed / lim.velocity))
+                return self._reject(
+                    "velocity",
+                    f"cmd seq {seq}: {self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s",
+                )
+            ref = plan.tau_at(phase)
+            off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
+            if np.any(off > 0):
+                j = int(np.argmax(off))
+                return self._reject(
+                    "tau",
+                    f"cmd seq {seq}: tau_ff of {self.joint_names[j]} {tau_ff[j]:.2f} N·m is not the plan's Eq. 10 "
+                    f"torque {ref[j]:.2f} N·m at its phase",
+                )
             tau = np.clip(tau_ff, -lim.effort, lim.effort)
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(tau != tau_ff)]
-            self.last_seq, self.last_phase, self.last_q = seq, phase, q_des
-            self.last_valid_ns = now_ns
+            st.offset_ns = min(st.offset_ns, offset)
+            st.start_ns = start_ns  # the first command's: a stream that runs fast drifts ahead of it, and is refused
+            st.last_seq, st.last_phase, st.last_q, st.last_ns = seq, phase, q_des, now_ns
+            self.phase, self.support = phase, plan.support_at(phase)
             self.accepted += 1
             self.mode = Mode.EXECUTING
-            if final and phase >= last - 1e-9:
-                self.mode, self.approved = Mode.IDLE, None
+            if final and phase >= plan.last - 1e-9:
+                self.mode, self.stream, self.plan_id = Mode.IDLE, None, ""
             return Decision(True, q=q_des, tau=tau, clamped=self.clamped, final=self.mode == Mode.IDLE)
 
     def snapshot(self) -> dict:
         """The guard's fields of a State (wire.schema.State), read as one under the lock."""
         with self.lock:
             return dict(
-                mode=self.mode.value,
+                mode=self.mode,
                 mode_since_ns=self.mode_since_ns,
-                plan_id=self.approved.plan_id if self.approved else "",
-                phase=self.last_phase,
+                plan_id=self.plan_id,
+                phase=self.phase,
                 fault=self.fault,
                 clamped=list(self.clamped),
                 accepted=self.accepted,
                 rejected=self.rejected,
                 last_reject=self.last_reject,
+                refusals=dict(self.refusals),
             )
 
     # -- events that stop motion --------------------------------------------
     def tick(self, now_ns: int) -> str:
-        """The watchdog; returns the new fault, or "" when nothing changed."""
+        """The watchdog, on the monotonic clock; returns the new fault, or "" when nothing changed."""
         with self.lock:
-            lim = self.limits
-            if self.mode == Mode.EXECUTING and now_ns - self.last_valid_ns > lim.watchdog_ns:
-                return self._hold(Mode.HOLD, f"watchdog: no valid command for {(now_ns - self.last_valid_ns) / 1e6:.1f} ms")
-            if self.mode == Mode.ARMED and now_ns - self.armed_ns > lim.first_command_ns:
+            lim, st = self.limits, self.stream
+            if self.mode == Mode.EXECUTING and now_ns - st.last_ns > lim.watchdog_ns:
+                return self._hold(Mode.HOLD, f"watchdog: no valid command for {(now_ns - st.last_ns) / 1e6:.1f} ms")
+            if self.mode == Mode.ARMED and now_ns - st.armed_ns > lim.first_command_ns:
                 return self._hold(Mode.HOLD, f"no command stream {lim.first_command_ns / 1e6:.0f} ms after the approval")
             return ""
 
     def check_zmp(self, zmp_distance: float) -> str:
-        """The measured ZMP's distance from the centre; outside r_s is a latched fault."""
+        """The measured ZMP's distance from the centre, in every mode; outside r_s is a latched fault."""
         with self.lock:
-            if self.mode not in LATCHED and not zmp_distance <= self.limits.safe_radius:  # NaN faults too
+            if self.mode != Mode.FAULT and not zmp_distance <= self.limits.safe_radius:  # NaN faults too
                 r = self.limits.safe_radius
                 return self._hold(
                     Mode.FAULT, f"measured ZMP {zmp_distance:.4f} m from the centre, outside the safe circle r_s = {r}"
                 )
             return ""
+
+    def backend_failed(self, what: str) -> str:
+        """The robot's interface raised: a latched fault, held. A FAULT already latched keeps its first cause."""
+        with self.lock:
+            if self.mode == Mode.FAULT:
+                return ""
+            return self._hold(Mode.FAULT, f"backend: {what}")
 
     def planner_lost(self) -> str:
         with self.lock:
@@ -231,15 +348,21 @@ class Guard:
             return ""
 
     def abort(self, who: str, reason: str) -> str:
+        """ABORTED, latched until a reset; a FAULT stays the FAULT it is. Returns what happened, in words."""
         with self.lock:
             text = f"aborted by {who or 'an unnamed sender'}" + (f": {reason}" if reason else "")
-            self.mode, self.fault, self.approved = Mode.ABORTED, text, None
-            return text
+            if self.mode == Mode.FAULT:
+                return clip(f"{text}, while in FAULT ({self.fault}): still FAULT")
+            return self._hold(Mode.ABORTED, text)
 
-    def reset(self) -> None:
+    def reset(self) -> str:
+        """Clear a latched abort or fault; returns why it is refused, or ""."""
         with self.lock:
-            self.mode, self.fault, self.approved = Mode.IDLE, "", None
+            if self.mode in MOVING:
+                return self.refuse("reset-moving", f"reset refused: plan {self.plan_id} is executing; abort it first")
+            self.mode, self.fault, self.stream, self.plan_id = Mode.IDLE, "", None, ""
+            return ""
 
     def _hold(self, mode: Mode, fault: str) -> str:
-        self.mode, self.fault, self.approved = mode, fault, None
-        return fault
+        self.mode, self.fault, self.stream, self.plan_id = mode, clip(fault), None, ""
+        return self.fault

@@ -3,15 +3,20 @@
 It hosts the Zenoh router of the embedded default, and enforces safety by itself
 through `bridge.safety.Guard`. Every path into the robot goes through the guard:
 commands, approvals, aborts, resets, the planner's liveliness, the watchdog and the
-ZMP check. Callbacks are short (decode, decide, send), so no key waits behind
+ZMP check. A plan is approved only once the bridge has derived it with its own model
+(bridge.verify). Callbacks are short (decode, decide, send), so no key waits behind
 another; the measurement and state publishing run on the bridge's own thread.
+
+No message can stop the bridge: every callback catches everything, and a fault of
+the robot's interface latches FAULT and holds, with the bridge's own holding torque.
 """
 
 from __future__ import annotations
 
-import sys
+import collections
 import threading
 import time
+import traceback
 from contextlib import ExitStack
 
 import numpy as np
@@ -22,15 +27,20 @@ from bridge.config import BridgeConfig
 from bridge.errors import BridgeError
 from bridge.safety import Guard, Limits
 from bridge.sim import SimRobot
+from bridge.verify import PlanRefused, VerifiedPlan, Verifier
+from planner.controller import Controller
 from planner.world import World, load_world
 from wire import schema
 from wire.errors import WireError
 from wire.keys import Keys
+from wire.log import Bucket, Log
 from wire.realtime import cpus_awake, prompt_callbacks, realtime
-from wire.session import encoding, open_session
+from wire.session import encoding, open_session, payload
 
 #: the guard's periodic checks (watchdog, stream start) run at this period
 TICK_NS = 1_000_000
+#: verified plans kept, by digest: a repeated approval of the same content is not derived again
+VERIFIED = 8
 
 
 def simulated(world: World, cfg: BridgeConfig) -> Backend:
@@ -44,6 +54,7 @@ def simulated(world: World, cfg: BridgeConfig) -> Backend:
         q_noise=cfg.q_noise,
         force_noise=cfg.force_noise,
         seed=cfg.seed,
+        fail_after=cfg.fail_after,
     )
 
 
@@ -51,25 +62,18 @@ def simulated(world: World, cfg: BridgeConfig) -> Backend:
 BACKENDS = {"sim": simulated}
 
 
-class _Log:
-    """stderr lines through a token bucket (bursts of `burst`, then `per_s` a second), so a
-    flood of bad input cannot flood the log; the dropped lines are counted."""
+def _guarded(method):
+    """A Zenoh callback that never raises into Zenoh: whatever goes wrong is logged, counted and survived."""
 
-    def __init__(self, per_s: float = 20.0, burst: int = 50):
-        self.per_s, self.burst = per_s, burst
-        self.tokens, self.last, self.dropped = float(burst), time.monotonic(), 0
+    def callback(self, arg) -> None:
+        try:
+            method(self, arg)
+        except Exception as exc:  # a bug of ours on a payload nobody foresaw: the bridge goes on
+            self.guard.refuse("callback-error", str(exc))
+            self.log(f"{method.__name__}: {type(exc).__name__}: {exc} | {traceback.format_exc(limit=2)}")
 
-    def __call__(self, text: str) -> None:
-        now = time.monotonic()
-        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.per_s)
-        self.last = now
-        if self.tokens < 1.0:
-            self.dropped += 1
-            return
-        self.tokens -= 1.0
-        extra = f" (+{self.dropped} lines dropped)" if self.dropped else ""
-        print(f"bridge: {text}{extra}", file=sys.stderr, flush=True)
-        self.dropped = 0
+    callback.__name__ = method.__name__
+    return callback
 
 
 class Bridge:
@@ -83,39 +87,81 @@ class Bridge:
         self.backend: Backend = BACKENDS[cfg.backend](world, cfg)
         robot = world.robot
         limits = Limits(
-            q_min=robot.q_min, q_max=robot.q_max, effort=robot.effort_limit, safe_radius=self.scene.safe_radius, rules=cfg.rules
+            q_min=robot.q_min,
+            q_max=robot.q_max,
+            effort=robot.effort_limit,
+            velocity=np.array(robot.model.velocityLimit),
+            safe_radius=self.scene.safe_radius,
+            rules=cfg.rules,
         )
-        self.guard = Guard(limits, robot.joint_names)
+        self.guard = Guard(limits, robot.joint_names, contacts=len(world.candidates))
+        self.verifier = Verifier(world)
+        self.verified: collections.OrderedDict[str, VerifiedPlan | PlanRefused] = collections.OrderedDict()
+        self.plans: dict[str, schema.Plan] = {}  # the latest plan seen, by digest
+        self.hold_controller = Controller(robot, self.scene, list(world.candidates))
         self.robot_lock = threading.Lock()
         self.state_seq = 0
-        self.log = _Log()
+        self.log = Log("bridge")
+        self.refusal_said = Bucket(per_s=5.0, burst=10)
         self.events = threading.Event()  # a mode change: publish state now
-        self._stats = np.zeros((200_000 if cfg.stats else 0, 3), dtype=np.int64)
+        self.measured: Measurement | None = None
+        self._stats = np.zeros((200_000 if cfg.stats else 0, 4), dtype=np.int64)
         self._n_stats = 0
+        self._gaps = np.zeros(600_000 if cfg.stats else 0, dtype=np.int64)
+        self._n_gaps = 0
+
+    # -- the robot, through one door ---------------------------------------------
+    def _robot(self, what: str, call, *args):
+        """A backend call; an exception latches FAULT and holds, and is never raised further."""
+        try:
+            with self.robot_lock:
+                return call(*args)
+        except Exception as exc:
+            fault = self.guard.backend_failed(f"{what} raised {type(exc).__name__}: {exc}")
+            if fault:
+                self._hold(fault)
+            else:
+                self.log(f"backend: {what} raised {type(exc).__name__}: {exc}")
+            return None
+
+    def _hold(self, fault: str) -> None:
+        """Hold with the bridge's own torque: Eq. 10 at the measured q, with the verified plan's
+        support where the robot last was on it (none before a plan), never the last commanded torque."""
+        try:
+            with self.robot_lock:
+                q = self.backend.measure().q
+                self.backend.hold(self.hold_controller(q, self.guard.support))
+        except Exception as exc:
+            self.log(f"hold failed ({type(exc).__name__}: {exc}); the robot's own controller must hold")
+        self.log(fault)
+        self.status(fault)
+        self.events.set()
 
     # -- callbacks: short, and never raising into Zenoh ----------------------
+    @_guarded
     def on_cmd(self, sample: zenoh.Sample) -> None:
-        now = time.time_ns()
+        now = time.monotonic_ns()
+        t0 = time.perf_counter_ns()
         try:
-            msg = schema.decode(schema.Command, sample.payload.to_bytes())
+            msg = schema.decode(schema.Command, payload(sample, schema.Command))
             q_des = schema.unpack(msg.q_des, self.robot.nq, "q_des", finite=False)
             tau_ff = schema.unpack(msg.tau_ff, self.robot.nq, "tau_ff", finite=False)
         except WireError as exc:
             with self.guard.lock:
                 self.guard.rejected += 1
-                self.guard.last_reject = f"cmd: {exc}"
+                self.guard.refusals["decode"] += 1
+                self.guard.last_reject = schema.clip(f"cmd: {exc}")
             self.log(f"rejected cmd: {exc}")
             return
-        if self._n_stats < len(self._stats):
-            self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, now)
-            self._n_stats += 1
         # decided and applied under the guard's lock, so no state is published with the
         # new mode (IDLE after the final command) and the old configuration
         with self.guard.lock:
             d = self.guard.command(msg.seq, msg.stamp_ns, msg.plan_id, q_des, tau_ff, msg.phase, msg.final, now)
             if d.accepted:
-                with self.robot_lock:
-                    self.backend.command(d.q, d.tau)
+                self._robot("command", self.backend.command, d.q, d.tau)
+        if self._n_stats < len(self._stats):
+            self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, time.time_ns(), time.perf_counter_ns() - t0)
+            self._n_stats += 1
         if not d.accepted:
             self.log(f"rejected {d.reason}")
             return
@@ -125,52 +171,66 @@ class Bridge:
             self.status(f"plan {msg.plan_id} executed to its last waypoint")
             self.events.set()
 
+    @_guarded
     def on_abort(self, sample: zenoh.Sample) -> None:
         # fail safe: anything on `abort` aborts, decodable or not
         try:
-            msg = schema.decode(schema.Abort, sample.payload.to_bytes())
+            msg = schema.decode(schema.Abort, payload(sample, schema.Abort))
             who, why = msg.who, msg.reason
         except WireError as exc:
             who, why = "unknown", f"undecodable abort message treated as an abort ({exc})"
-        self._stop(self.guard.abort(who, why))
+        self._hold(self.guard.abort(who, why))
 
+    @_guarded
     def on_reset(self, sample: zenoh.Sample) -> None:
         try:
-            msg = schema.decode(schema.Reset, sample.payload.to_bytes())
+            msg = schema.decode(schema.Reset, payload(sample, schema.Reset))
         except WireError as exc:
+            self.guard.refuse("decode", str(exc))
             self.log(f"ignored reset: {exc}")
             return
         was = self.guard.mode
-        self.guard.reset()
-        self.status(f"reset by {msg.who or 'an unnamed sender'} (was {was.value})")
+        refused = self.guard.reset()
+        if refused:
+            self.log(refused)
+            self.status(refused, refusal=True)
+        else:
+            self.status(f"reset by {msg.who or 'an unnamed sender'} (was {was.value})")
         self.events.set()
 
+    @_guarded
     def on_plan(self, sample: zenoh.Sample) -> None:
+        received = time.monotonic_ns()
         try:
-            plan = schema.decode(schema.Plan, sample.payload.to_bytes())
-            feasible = plan.feasible and all(w.status == "solved" for w in plan.waypoints)
-            # the approved path starts where the robot was when planned: [start_q, waypoint 0, …]
-            start = schema.unpack(plan.start_q, self.robot.nq, f"plan {plan.plan_id} start_q")
-            path = np.array([start, *(schema.unpack(w.q, self.robot.nq, f"plan {plan.plan_id} q") for w in plan.waypoints)])
+            data = payload(sample, schema.Plan)
+            plan = schema.decode(schema.Plan, data)
         except WireError as exc:
+            self.guard.refuse("decode", str(exc))
             self.log(f"ignored plan: {exc}")
             return
-        self.guard.saw_plan(plan.plan_id, feasible, path if len(path) else None)
+        digest = schema.digest(data)
+        refused = self.guard.saw_plan(plan.plan_id, digest, received, plan.stamp_ns)
+        if refused:
+            self.log(refused)
+            self.status(refused, refusal=True)
+            return
+        self.plans = {digest: plan}  # only the latest may be approved
 
+    @_guarded
     def on_approve(self, query: zenoh.Query) -> None:
+        plan_id, digest, who = "", "", ""
         with query:
-            plan_id, who = "", ""
             try:
-                req = schema.decode(schema.ApproveRequest, query.payload.to_bytes() if query.payload else b"")
-                plan_id, who = req.plan_id, req.who
-                with self.robot_lock:
-                    q = self.backend.measure().q
-                ok, reason = self.guard.approve(req.plan_id, q, time.time_ns())
+                req = schema.decode(schema.ApproveRequest, payload(query, schema.ApproveRequest))
+                plan_id, digest, who = req.plan_id, req.digest, req.who
+                ok, reason = self._approve(req)
             except WireError as exc:
+                self.guard.refuse("decode", str(exc))
                 ok, reason = False, f"approve: {exc}"
+            reason = schema.clip(reason)
             reply = schema.ApproveReply(plan_id=plan_id, accepted=ok, reason=reason)
             query.reply(self.keys.approve, schema.encode(reply), encoding=encoding(schema.ApproveReply))
-        decision = schema.Approval(plan_id=plan_id, who=who, stamp_ns=time.time_ns(), accepted=ok, reason=reason)
+        decision = schema.Approval(plan_id=plan_id, digest=digest, who=who, stamp_ns=time.time_ns(), accepted=ok, reason=reason)
         self.approved_pub.put(schema.encode(decision))
         if ok:
             self.status(f"plan {plan_id} approved by {who or 'an unnamed sender'}")
@@ -178,22 +238,50 @@ class Bridge:
         else:
             self.log(f"refused approval of {plan_id or '?'} for {who or 'an unnamed sender'}: {reason}")
 
+    def _approve(self, req: schema.ApproveRequest) -> tuple[bool, str]:
+        refused = self.guard.may_approve(req.plan_id, req.digest)
+        if refused:
+            return False, refused
+        plan = self.plans.get(req.digest)
+        if plan is None:
+            return False, self.guard.refuse("approve-unknown", f"plan {req.plan_id} is not the latest plan seen")
+        verified = self.verified.get(req.digest)
+        if verified is None:
+            try:
+                verified = self.verifier.verify(plan, req.digest)
+            except PlanRefused as exc:
+                verified = exc
+            self.verified[req.digest] = verified
+            while len(self.verified) > VERIFIED:
+                self.verified.popitem(last=False)
+        if isinstance(verified, PlanRefused):
+            return False, self.guard.refuse(verified.rule, f"the bridge's own check refuses it: {verified}")
+        m = self._robot("measure", self.backend.measure)
+        if m is None:
+            return False, self.guard.refuse("approve-backend", "the robot could not be measured")
+        off = np.abs(verified.gamma[0] - m.gamma) - (0.1 * np.abs(m.gamma) + self.cfg.rules.start_force_tolerance)
+        if np.any(off > 0):
+            k = int(np.argmax(off))
+            why = (
+                f"plan {req.plan_id} starts with {verified.gamma[0][k]:.1f} N on {self.candidates[k].name}, "
+                f"but {m.gamma[k]:.1f} N is measured; plan again"
+            )
+            return False, self.guard.refuse("approve-start", why)
+        return self.guard.approve(verified, m.q, time.monotonic_ns())
+
+    @_guarded
     def on_alive(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE and str(sample.key_expr) == self.keys.alive("planner"):
             fault = self.guard.planner_lost()
             if fault:
-                self._stop(fault)
+                self._hold(fault)
 
     # -- state ---------------------------------------------------------------
-    def _stop(self, fault: str) -> None:
-        with self.robot_lock:
-            self.backend.hold()
-        self.log(fault)
-        self.status(fault)
-        self.events.set()
-
-    def status(self, text: str) -> None:
-        msg = schema.Status(process="bridge", stamp_ns=time.time_ns(), state=self.guard.mode.value, text=text)
+    def status(self, text: str, refusal: bool = False) -> None:
+        """Say an event on `status`; refusals at most a few a second, so a flood is not passed on."""
+        if refusal and self.refusal_said.take() is None:
+            return
+        msg = schema.Status(process="bridge", stamp_ns=time.time_ns(), state=self.guard.mode.value, text=schema.clip(text))
         self.status_pub.put(schema.encode(msg))
 
     def publish_state(self) -> None:
@@ -206,6 +294,8 @@ class Bridge:
         """
         guarded = self.guard.snapshot()
         m = self._measure()
+        if m is None:
+            return
         msg = schema.State(
             seq=self.state_seq,
             stamp_ns=time.time_ns(),
@@ -224,12 +314,15 @@ class Bridge:
         self.state_seq += 1
         self.state_pub.put(schema.encode(msg))
 
-    def _measure(self) -> Measurement:
-        with self.robot_lock:
-            m = self.backend.measure()
+    def _measure(self) -> Measurement | None:
+        """A measurement, the ZMP checked on it in every mode; the last good one when the backend fails."""
+        m = self._robot("measure", self.backend.measure)
+        if m is None:
+            return self.measured
+        self.measured = m
         fault = self.guard.check_zmp(float(np.linalg.norm(m.zmp - self.scene.zmp_desired)))
         if fault:
-            self._stop(fault)  # and the next loop publishes the FAULT at once
+            self._hold(fault)  # and the next loop publishes the FAULT at once
         return m
 
     # -- the process -----------------------------------------------------------
@@ -256,25 +349,37 @@ class Bridge:
             declare(session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True))
             declare(session.declare_queryable(k.approve, self.on_approve, complete=True))
             declare(session.liveliness().declare_token(k.alive("bridge")))
-            self.status("bridge up: holding, no approved plan")
+            self._hold("bridge up: holding, no approved plan")
             if ready is not None:
                 ready.set()
             print(f"bridge: up, router on {', '.join(self.cfg.endpoints.listen) or 'the configured endpoints'}", flush=True)
-            period_ns = int(1e9 / self.cfg.state_hz)
-            next_state = time.monotonic_ns()
-            while not stop.is_set():
-                now = time.monotonic_ns()
+            self._loop(stop)
+
+    def _loop(self, stop: threading.Event) -> None:
+        """State at state_hz and on every mode change; the guard's watchdog every tick. Nothing ends it but stop."""
+        period_ns = int(1e9 / self.cfg.state_hz)
+        next_state = last = time.monotonic_ns()
+        while not stop.is_set():
+            now = time.monotonic_ns()
+            if self._n_gaps < len(self._gaps):
+                self._gaps[self._n_gaps] = now - last
+                self._n_gaps += 1
+            last = now
+            try:
                 if now >= next_state or self.events.is_set():
                     self.events.clear()
                     self.publish_state()
                     next_state = now + period_ns
-                fault = self.guard.tick(time.time_ns())
+                fault = self.guard.tick(time.monotonic_ns())
                 if fault:
-                    self._stop(fault)
-                time.sleep(TICK_NS / 1e9)
+                    self._hold(fault)
+            except Exception as exc:  # a bug of ours: logged, and the loop goes on holding the robot
+                self.log(f"loop: {type(exc).__name__}: {exc} | {traceback.format_exc(limit=2)}")
+            time.sleep(TICK_NS / 1e9)
 
     def _closed(self) -> None:
-        """After the session: the robot's interface, and the command statistics asked for."""
-        self.backend.close()
+        """After the session: the robot's interface, and the statistics asked for."""
+        self._robot("close", self.backend.close)
         if self.cfg.stats:
             np.save(self.cfg.stats, self._stats[: self._n_stats])
+            np.save(self.cfg.stats.with_suffix(".gaps.npy"), self._gaps[: self._n_gaps])

@@ -53,6 +53,7 @@ class SimRobot:
         q_noise: float = 0.0,
         force_noise: float = 0.0,
         seed: int | None = None,
+        fail_after: int | None = None,
     ):
         self.robot, self.scene, self.candidates = robot, scene, list(candidates)
         self.joint_names = robot.joint_names
@@ -65,13 +66,23 @@ class SimRobot:
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
         self.data = robot.model.createData()
+        # a simulated fault of the robot's interface: from this command on, every call raises
+        self.fail_after, self.commands = fail_after, 0
+
+    def _alive(self) -> None:
+        if self.fail_after is not None and self.commands >= self.fail_after:
+            raise ConnectionError(f"simulated: the robot's interface stopped answering after {self.fail_after} commands")
 
     def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
+        self.commands += 1
+        self._alive()
         self.q = np.array(q_des, dtype=float)
         self.tau = np.array(tau, dtype=float)
 
-    def hold(self) -> None:
-        """The servos keep q; the torque stays what it was, so the supports keep their load."""
+    def hold(self, tau: np.ndarray) -> None:
+        """The servos keep q; the arms push with the bridge's holding torque."""
+        self._alive()
+        self.tau = np.array(tau, dtype=float)
 
     def support_forces(self) -> tuple[np.ndarray, list, list[np.ndarray], np.ndarray]:
         """(γ, supports, hand points, h_C): the quasi-static solution at the current q and τ."""
@@ -104,6 +115,7 @@ class SimRobot:
         return gamma, unit, points, h_c
 
     def measure(self) -> Measurement:
+        self._alive()
         gamma, unit, points, h_c = self.support_forces()
         if self.force_noise > 0:
             gamma = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)

@@ -93,6 +93,7 @@ def _bridge(args) -> int:
         q_noise=args.q_noise,
         force_noise=args.force_noise,
         seed=args.seed,
+        fail_after=args.fail_after,
         stats=Path(args.stats) if args.stats else None,
         cpus_awake=not args.let_cpus_sleep,
     )
@@ -187,6 +188,7 @@ def _bridge_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--q-noise", type=float, default=c.q_noise, help="simulated joint sensor noise, rad (std)")
     p.add_argument("--force-noise", type=float, default=c.force_noise, help="simulated support-force sensor noise, N (std)")
     p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--fail-after", type=int, metavar="N", help="simulated: the robot's interface fails at command N, for good")
     p.add_argument("--stats", metavar="FILE.npy", help="write every command's (seq, stamp, receipt) ns here on exit")
 
 

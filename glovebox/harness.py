@@ -22,11 +22,14 @@ import uuid
 from contextlib import ExitStack
 from pathlib import Path
 
+import msgspec
 import numpy as np
+import pinocchio as pin
 import zenoh
 
 from app.gui import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION
 from wire import schema
+from wire.errors import WireError
 from wire.keys import Keys
 from wire.schema import MOVING
 from wire.session import Endpoints, open_session
@@ -133,7 +136,10 @@ class Stack:
         planner: bool = True,
         app_port: int | None = None,
         watchdog_ms: float | None = TEST_WATCHDOG_MS,
+        up: tuple[str, ...] | None = None,
+        bridge_env: dict[str, str] | None = None,
     ):
+        """The processes one by one; or, with `up` (its extra flags), `glovebox up` starting them all."""
         self.port = free_port()
         self.router = f"tcp/127.0.0.1:{self.port}"
         self.prefix = f"test/{uuid.uuid4().hex[:8]}"
@@ -145,12 +151,19 @@ class Stack:
         self.lock = threading.Lock()
         self.states: list[schema.State] = []
         self.plans: list[schema.Plan] = []
+        self.digests: dict[str, str] = {}  # plan id → the digest of the plan's bytes as they came
         self.statuses: list[schema.Status] = []
         self.alive: dict[str, bool] = {}
         self.cmds = 0
         common = ["--prefix", self.prefix]
         watchdog = [] if watchdog_ms is None else ["--watchdog-ms", str(watchdog_ms)]
-        self.start("bridge", ["bridge", *common, "--listen", self.router, *watchdog, *bridge_args])
+        if up is not None:
+            self.gui_port = free_port()
+            args = ["up", *common, "--router", self.router, "--port", str(self.gui_port), *watchdog]
+            self.start("up", [*args, "--recordings", str(tmp / "recordings"), "--segment-time", str(segment_time), *up])
+            planner = False  # up starts it, and the app and the recorder
+        else:
+            self.start("bridge", ["bridge", *common, "--listen", self.router, *watchdog, *bridge_args], bridge_env)
         self.session = self.owned.enter_context(wait_for(self._connect, 60, "the bridge's router"))
         k, declare = self.keys, self.owned.enter_context
         declare(self.session.declare_subscriber(k.state, self._on(schema.State, self.states)))
@@ -165,12 +178,14 @@ class Stack:
         if app_port is not None:
             self.start("app", ["app", *common, "--connect", self.router, "--port", str(app_port)])
             wait_for(lambda: self.alive.get("app"), 60, "the app's liveliness token")
+        if up is not None:
+            wait_for(lambda: self.alive.get("planner") and self.alive.get("app"), 60, "up's planner and app")
         wait_for(lambda: self.states, 10, "the bridge's state")
 
-    def start(self, name: str, args: list[str]) -> None:
+    def start(self, name: str, args: list[str], env: dict[str, str] | None = None) -> None:
         self.logs[name] = self.tmp / f"{name}.log"
         with open(self.logs[name], "w") as log:
-            env = dict(os.environ, PYTHONUNBUFFERED="1")
+            env = dict(os.environ, PYTHONUNBUFFERED="1", **(env or {}))
             cmd = [sys.executable, "-m", "glovebox.cli", *args]
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env)
 
@@ -181,14 +196,32 @@ class Stack:
         try:
             return open_session(Endpoints("client", connect=(self.router,)))
         except Exception:
-            if self.procs["bridge"].poll() is not None:
-                raise AssertionError(f"the bridge exited:\n{self.log('bridge')}") from None
+            first = next(iter(self.procs))
+            if self.procs[first].poll() is not None:
+                raise AssertionError(f"{first} exited:\n{self.log(first)}") from None
             return None
+
+    def pid(self, command: str) -> int | None:
+        """The pid of this stack's `glovebox <command>` process, however it was started (by `up`, say)."""
+        for d in Path("/proc").iterdir():
+            try:
+                argv = (d / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if d.name.isdigit() and b"glovebox.cli" in argv and command.encode() in argv and self.prefix.encode() in argv:
+                return int(d.name)
+        return None
 
     def _on(self, cls, into: list):
         def cb(sample: zenoh.Sample) -> None:
-            msg = schema.decode(cls, sample.payload.to_bytes())
+            payload = sample.payload.to_bytes()
+            try:
+                msg = schema.decode(cls, payload)
+            except WireError:  # a liar's garbage: the probe watches the genuine traffic
+                return
             with self.lock:
+                if cls is schema.Plan:  # before the plan shows: a waiter may approve it at once
+                    self.digests.setdefault(msg.plan_id, schema.digest(payload))  # the first, as the bridge keeps it
                 into.append(msg)
 
         return cb
@@ -206,7 +239,7 @@ class Stack:
             return self.states[-1]
 
     def q(self) -> np.ndarray:
-        return schema.unpack(self.state.q, 8).copy()
+        return np.frombuffer(self.state.q, dtype="<f8").copy()
 
     def put(self, key: str, msg_or_bytes) -> None:
         payload = msg_or_bytes if isinstance(msg_or_bytes, bytes) else schema.encode(msg_or_bytes)
@@ -218,8 +251,10 @@ class Stack:
         wait_for(lambda: len(self.plans) > n and self.plans[-1].goal_id == goal_id, 30, f"the preview of goal {goal_id}")
         return self.plans[-1]
 
-    def approve(self, plan_id: str) -> schema.ApproveReply:
-        req = schema.encode(schema.ApproveRequest(plan_id=plan_id, who="test"))
+    def approve(self, plan_id: str, digest: str | None = None) -> schema.ApproveReply:
+        """Approve a plan as the probe saw it (or by another digest)."""
+        digest = self.digests.get(plan_id, "0" * 64) if digest is None else digest
+        req = schema.encode(schema.ApproveRequest(plan_id=plan_id, digest=digest, who="test"))
         replies = list(self.session.get(self.keys.approve, payload=req, timeout=5.0))
         assert len(replies) == 1 and replies[0].ok is not None, replies
         return schema.decode(schema.ApproveReply, replies[0].ok.payload.to_bytes())
@@ -247,3 +282,113 @@ class Stack:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+class ProbePlanner:
+    """Plans and streams in the test's own process, exactly as the planner service does: the
+    genuine article a test then lies beside (planner library, planner_service.preview)."""
+
+    def __init__(self, world, segment_s: float = 1.0, rate_hz: float = 500.0):
+        from planner.controller import Controller
+        from planner.plan import Planner
+        from planner_service.config import PlannerConfig
+
+        self.world, self.cfg = world, PlannerConfig(segment_s=segment_s, rate_hz=rate_hz)
+        self.planner = Planner(world, self.cfg.options)
+        self.controller = Controller(world.robot, world.scene, list(world.candidates))
+
+    def plan(self, plan_id: str, state: schema.State, forward: float) -> schema.Plan:
+        """A plan from the measured state, the bar `forward` m ahead along +y."""
+        from planner.controller import hand_points
+        from planner_service.service import preview
+
+        robot = self.world.robot
+        q = np.frombuffer(state.q, dtype="<f8").copy()
+        gamma0 = np.frombuffer(state.gamma, dtype="<f8").copy()
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        hands = hand_points(robot, self.world.scene, data)
+        start = ((hands[0] + hands[1]) / 2)[:2]
+        plan = self.planner.plan(self.world.scene.path_between(start, start + [0.0, forward]), start=q)
+        assert plan.feasible, plan.reason
+        return preview(plan_id, 1, plan, gamma0, self.planner, self.cfg)
+
+    def command(self, msg: schema.Plan, seq: int, **change) -> schema.Command:
+        """Command seq of msg's stream, as the planner would send it now; `change` lies in it."""
+        from planner.trajectory import interpolate, segment_times, stream_length, stream_phase
+
+        n, k = len(msg.joint_names), len(msg.contact_names)
+        qs = np.array([schema.unpack(msg.start_q, n), *(schema.unpack(w.q, n) for w in msg.waypoints)])
+        gammas = np.array([schema.unpack(msg.start_gamma, k), *(schema.unpack(w.gamma, k) for w in msg.waypoints)])
+        durations = segment_times(qs, msg.segment_s)
+        phase = stream_phase(seq, msg.rate_hz, durations)
+        q = interpolate(qs, phase)
+        fields = dict(
+            seq=seq,
+            stamp_ns=time.time_ns(),
+            plan_id=msg.plan_id,
+            q_des=schema.pack(q),
+            tau_ff=schema.pack(self.controller(q, interpolate(gammas, phase))),
+            phase=phase,
+            final=seq == stream_length(msg.rate_hz, durations),
+        )
+        return schema.Command(**(fields | change))
+
+
+class Liar:
+    """A second client on the bus that lies in well-formed messages: it follows what the genuine
+    processes send (the latest plan, the latest command), forges the stream's next command as the
+    planner would send it (ProbePlanner), and changes in it what it is told to."""
+
+    def __init__(self, stack: Stack, world):
+        self.keys = stack.keys
+        self.probe = ProbePlanner(world)
+        self.owned = ExitStack()
+        self.session = self.owned.enter_context(open_session(Endpoints.client(stack.router)))
+        self.lock = threading.Lock()
+        self.sent: set[bytes] = set()
+        self.cmd: schema.Command | None = None
+        self.first: schema.Command | None = None  # the stream's first command seen: when it began
+        self.plan: schema.Plan | None = None
+        self.owned.enter_context(self.session.declare_subscriber(self.keys.cmd, self._on_cmd))
+        self.owned.enter_context(self.session.declare_subscriber(self.keys.plan, self._on_plan))
+        self.forged = 0
+
+    def _on_cmd(self, sample) -> None:
+        payload = sample.payload.to_bytes()
+        if payload not in self.sent:  # its own lies come back to it too
+            with self.lock:
+                self.cmd = schema.decode(schema.Command, payload)
+                if self.cmd.seq == 0 or self.first is None or self.first.plan_id != self.cmd.plan_id:
+                    self.first = self.cmd
+
+    def _on_plan(self, sample) -> None:
+        payload = sample.payload.to_bytes()
+        if payload not in self.sent:
+            with self.lock:
+                self.plan = schema.decode(schema.Plan, payload)
+
+    def put(self, key: str, msg_or_bytes) -> None:
+        payload = msg_or_bytes if isinstance(msg_or_bytes, bytes) else schema.encode(msg_or_bytes)
+        self.sent.add(payload)
+        self.session.put(key, payload)
+
+    #: s ahead of the genuine stream the liar forges its command: due that soon, still to come
+    #: when the lie arrives (the liar's own copy of the stream may lag it by a few periods)
+    LEAD_S = 0.006
+
+    def command(self, change) -> schema.Command:
+        """A command of the genuine stream still to come, exactly as the planner will send it,
+        passed through `change` (Command → the fields to change); sent."""
+        with self.lock:
+            first, plan = self.first, self.plan
+        # the planner streams on an absolute schedule from its first command, on this machine's clock
+        seq = first.seq + int((time.time_ns() - first.stamp_ns) / 1e9 * plan.rate_hz + self.LEAD_S * plan.rate_hz)
+        base = self.probe.command(plan, seq)
+        msg = msgspec.structs.replace(base, **change(base))
+        self.put(self.keys.cmd, msg)
+        self.forged += 1
+        return msg
+
+    def close(self) -> None:
+        self.owned.close()

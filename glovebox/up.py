@@ -1,8 +1,16 @@
 """`glovebox up`: bridge, planner and GUI as separate processes on 127.0.0.1.
 
 The bridge starts first: its session is the Zenoh router the others connect to.
-Ctrl-C or SIGTERM stops every child within STOP_S, by SIGTERM and then SIGKILL, and
-a child that dies takes the others down with it, so nothing is left running.
+
+- A recorder, planner or app that dies is started again, after a backoff that
+  doubles from RESTART_S up to RESTART_MAX_S (back to RESTART_S once it has run
+  STEADY_S), and `up` says so. The bridge is never stopped because another died:
+  the robot stays held by it.
+- The bridge dying ends `up` (exit 1): the robot's interface and the safety
+  authority are gone, and a new bridge would start a new session without the
+  operator knowing.
+- Ctrl-C or SIGTERM stops every child within STOP_S, by SIGTERM and then SIGKILL,
+  so nothing is left running.
 """
 
 from __future__ import annotations
@@ -19,6 +27,9 @@ from wire.session import check_free, tcp_port
 
 STOP_S = 1.5
 READY_S = 60.0
+RESTART_S = 0.5
+RESTART_MAX_S = 30.0
+STEADY_S = 60.0
 
 
 def _forward(args, names: list[str]) -> list[str]:
@@ -65,7 +76,8 @@ def up(args) -> int:
     solver = _forward(args, ["scene", "solver", "balance", "no_torque_limits"])
     base = [sys.executable, "-m", "glovebox.cli"]
     bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", args.router]
-    bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "bar_mass", "q_noise", "force_noise", "seed", "stats"]
+    bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "backend", "bar_mass", "q_noise", "force_noise", "seed"]
+    bridge_flags += ["fail_after", "stats"]
     bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", args.router]
     planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])
@@ -75,24 +87,63 @@ def up(args) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     procs: dict[str, subprocess.Popen] = {}
+    children: list[Child] = []
     try:
         procs["bridge"] = subprocess.Popen(bridge)
         _wait_listening(args.router, procs["bridge"], READY_S)
         if not args.no_record:  # before the others, so it misses nothing they say
             record = [*base, "record", "--prefix", args.prefix, "--connect", args.router, "--out", args.recordings]
-            record += ["--scene", args.scene]
-            procs["recorder"] = subprocess.Popen(record)
-        procs["planner"] = subprocess.Popen(planner)
-        procs["app"] = subprocess.Popen(app)
+            children.append(Child("recorder", [*record, "--scene", args.scene]))
+        children += [Child("planner", planner), Child("app", app)]
+        for child in children:
+            procs[child.name] = child.start()
 
         print(f"glovebox up: bridge (router {args.router}), planner and app running; prefix {args.prefix}", flush=True)
         print(f"glovebox up: open http://127.0.0.1:{args.port} in a browser", flush=True)
         print("glovebox up: Ctrl-C stops everything", flush=True)
         while not stop.wait(0.1):
-            for name, p in procs.items():
-                if p.poll() is not None:
-                    print(f"glovebox up: {name} exited with code {p.returncode}; stopping the others", file=sys.stderr)
-                    return 1
+            if procs["bridge"].poll() is not None:
+                print(f"glovebox up: the bridge exited with code {procs['bridge'].returncode}; stopping", file=sys.stderr)
+                return 1
+            for child in children:
+                if child.tend():
+                    procs[child.name] = child.proc
         return 0
     finally:
         stop_all(procs)
+
+
+class Child:
+    """A process `up` keeps running: started again with a growing backoff when it dies."""
+
+    def __init__(self, name: str, cmd: list[str]):
+        self.name, self.cmd = name, cmd
+        self.proc: subprocess.Popen | None = None
+        self.started = self.due = 0.0
+        self.backoff = RESTART_S
+
+    def start(self) -> subprocess.Popen:
+        self.proc, self.started = subprocess.Popen(self.cmd), time.monotonic()
+        return self.proc
+
+    def tend(self) -> bool:
+        """Restart the process when it is dead and its backoff is over; True when it was restarted."""
+        now = time.monotonic()
+        if self.proc.poll() is None:
+            if now - self.started >= STEADY_S:
+                self.backoff = RESTART_S
+            return False
+        if self.due == 0.0:
+            self.due = now + self.backoff
+            print(
+                f"glovebox up: {self.name} exited with code {self.proc.returncode}; starting it again in {self.backoff:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+            return False
+        if now < self.due:
+            return False
+        self.due, self.backoff = 0.0, min(2 * self.backoff, RESTART_MAX_S)
+        self.start()
+        print(f"glovebox up: {self.name} started again (pid {self.proc.pid})", file=sys.stderr, flush=True)
+        return True

@@ -38,3 +38,17 @@ def interpolate(values: np.ndarray, phase: float) -> np.ndarray:
     k = min(int(np.floor(phase)), len(values) - 2)
     s = phase - k
     return (1.0 - s) * values[k] + s * values[k + 1]
+
+
+def stream_phase(seq: int, rate_hz: float, durations: np.ndarray) -> float:
+    """The phase of command seq of a stream at rate_hz: where the path is seq / rate_hz s after the start.
+
+    The planner streams by it and the bridge checks by it: the same arithmetic, so the
+    same float.
+    """
+    return min(phase_at(seq * (1.0 / rate_hz), durations), float(len(durations)))
+
+
+def stream_length(rate_hz: float, durations: np.ndarray) -> int:
+    """The seq of a stream's last command: the first at or past the path's end."""
+    return int(np.ceil(float(np.sum(durations)) * rate_hz))

@@ -8,9 +8,9 @@ from planner.nlp import Options
 from planner.scene import DEFAULT_SCENE
 from planner_service.errors import PlannerServiceError
 from wire.keys import DEFAULT_PREFIX
+from wire.schema import MAX_RATE_HZ
 from wire.session import Endpoints
 
-MAX_RATE_HZ = 1000.0
 CMD_QOS = ("realtime", "default")
 
 

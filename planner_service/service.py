@@ -28,14 +28,15 @@ import zenoh
 from planner.controller import Controller, hand_points
 from planner.errors import PlannerError
 from planner.plan import Plan, Planner
-from planner.trajectory import interpolate, phase_at, segment_times
+from planner.trajectory import interpolate, segment_times, stream_length, stream_phase
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 from wire import schema
 from wire.errors import WireError
 from wire.keys import Keys
+from wire.log import Log, survives
 from wire.realtime import cpus_awake, prompt_callbacks, realtime
-from wire.session import encoding, open_session
+from wire.session import encoding, open_session, payload
 
 
 class Activity(enum.StrEnum):
@@ -51,8 +52,8 @@ class Activity(enum.StrEnum):
 STATE_WAIT_S = 2.0
 
 
-def preview(plan_id: str, goal_id: int, plan: Plan, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
-    """The Plan message of a planned path."""
+def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
+    """The Plan message of a planned path, from the measured support gamma0 (N) it starts in."""
     rows = []
     for w in plan.waypoints:
         ev = w.evaluation
@@ -60,7 +61,7 @@ def preview(plan_id: str, goal_id: int, plan: Plan, planner: Planner, cfg: Plann
             schema.PlanWaypoint(
                 index=w.index,
                 status=w.status,
-                reason=w.reason,
+                reason=schema.clip(w.reason),
                 q=schema.pack(w.q),
                 tau=schema.pack(ev.tau),
                 gamma=schema.pack(w.gamma),
@@ -78,11 +79,13 @@ def preview(plan_id: str, goal_id: int, plan: Plan, planner: Planner, cfg: Plann
         goal_id=goal_id,
         stamp_ns=time.time_ns(),
         feasible=plan.feasible,
-        reason=plan.reason,
+        reason=schema.clip(plan.reason),
         joint_names=planner.robot.joint_names,
         contact_names=[c.name for c in planner.candidates],
         start_q=schema.pack(plan.start),
+        start_gamma=schema.pack(gamma0),
         segment_s=cfg.segment_s,
+        rate_hz=cfg.rate_hz,
         waypoints=rows,
         plan_ms=plan.ms,
     )
@@ -102,28 +105,32 @@ class PlannerService:
         self.goal: schema.Goal | None = None
         self.state: schema.State | None = None
         self.state_seen = threading.Event()
-        self.latest: tuple[schema.Plan, Plan, np.ndarray] | None = None
+        self.latest: tuple[schema.Plan, str, Plan, np.ndarray] | None = None  # message, its digest, plan, start support
         self.stream_stop = threading.Event()
         self.streaming: threading.Thread | None = None
         self.bridge_alive = False
         self.activity = Activity.IDLE
+        self.log = Log("planner")
 
-    # -- callbacks -------------------------------------------------------------
+    # -- callbacks: they store and wake; none raises into Zenoh ------------------
+    @survives
     def on_goal(self, sample: zenoh.Sample) -> None:
         try:
-            goal = schema.decode(schema.Goal, sample.payload.to_bytes())
+            goal = schema.decode(schema.Goal, payload(sample, schema.Goal))
             schema.unpack(goal.target, 2, "goal target")
         except WireError as exc:
-            self.status(Activity.IDLE, f"refused goal: {exc}")
+            self.log(f"refused goal: {exc}")  # not on `status`: a flood of garbage stays here
             return
         with self.lock:
             self.goal = goal
         self.wake.set()
 
+    @survives
     def on_state(self, sample: zenoh.Sample) -> None:
         try:
-            state = schema.decode(schema.State, sample.payload.to_bytes())
-        except WireError:
+            state = schema.decode(schema.State, payload(sample, schema.State))
+        except WireError as exc:
+            self.log(f"ignored state: {exc}")
             return
         self.state = state
         self.state_seen.set()
@@ -134,23 +141,27 @@ class PlannerService:
             why = f"the bridge is {state.mode} ({state.fault}): streaming stopped"
             threading.Thread(target=self._stopped, args=(thread, why), daemon=True).start()
 
+    @survives
     def on_approved(self, sample: zenoh.Sample) -> None:
         try:
-            msg = schema.decode(schema.Approval, sample.payload.to_bytes())
+            msg = schema.decode(schema.Approval, payload(sample, schema.Approval))
         except WireError as exc:
-            self.status(self.activity, f"ignored approval: {exc}")
+            self.log(f"ignored approval: {exc}")
             return
         if not msg.accepted:
             return
         latest = self.latest
-        if latest is None or latest[0].plan_id != msg.plan_id or not latest[0].feasible:
-            self.status(self.activity, f"approval of {msg.plan_id} is not for the latest feasible preview; not streaming")
+        if latest is None or latest[0].plan_id != msg.plan_id or latest[1] != msg.digest or not latest[0].feasible:
+            why = f"approval of {msg.plan_id} is not for the latest feasible preview as this planner sent it; not streaming"
+            self.status(self.activity, why)
             return
         self.start_stream(*latest)
 
+    @survives
     def on_abort(self, sample: zenoh.Sample) -> None:
         self.stop_stream("aborted: streaming stopped")
 
+    @survives
     def on_alive(self, sample: zenoh.Sample) -> None:
         if str(sample.key_expr) != self.keys.alive("bridge"):
             return
@@ -162,7 +173,7 @@ class PlannerService:
     def status(self, state: Activity, text: str) -> None:
         self.activity = state
         print(f"planner: {state}: {text}", file=sys.stderr if "refused" in text or "lost" in text else sys.stdout, flush=True)
-        msg = schema.Status(process="planner", stamp_ns=time.time_ns(), state=state, text=text)
+        msg = schema.Status(process="planner", stamp_ns=time.time_ns(), state=state, text=schema.clip(text))
         self.status_pub.put(schema.encode(msg))
 
     # -- planning ----------------------------------------------------------------
@@ -190,9 +201,10 @@ class PlannerService:
             self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
             return
         plan_id = f"{goal.goal_id}-{uuid.uuid4().hex[:8]}"
-        msg = preview(plan_id, goal.goal_id, plan, self.planner, self.cfg)
-        self.latest = (msg, plan, gamma0)
-        self.plan_pub.put(schema.encode(msg))
+        msg = preview(plan_id, goal.goal_id, plan, gamma0, self.planner, self.cfg)
+        payload = schema.encode(msg)
+        self.latest = (msg, schema.digest(payload), plan, gamma0)
+        self.plan_pub.put(payload)
         if msg.feasible:
             n, ms = len(plan.waypoints), plan.ms
             self.status(Activity.PREVIEW, f"plan {plan_id}: {n} waypoints, feasible, planned in {ms:.0f} ms")
@@ -216,7 +228,7 @@ class PlannerService:
                 self.status(Activity.IDLE, f"goal {goal.goal_id} refused: {exc}")
 
     # -- streaming -----------------------------------------------------------------
-    def start_stream(self, msg: schema.Plan, plan: Plan, gamma0: np.ndarray) -> None:
+    def start_stream(self, msg: schema.Plan, digest: str, plan: Plan, gamma0: np.ndarray) -> None:
         self.stop_stream("")
         self.stream_stop = threading.Event()
         self.streaming = threading.Thread(target=self.stream, args=(msg, plan, gamma0, self.stream_stop), daemon=True)
@@ -244,16 +256,15 @@ class PlannerService:
         """
         qs = np.array([plan.start, *(w.q for w in plan.waypoints)])
         gammas = np.array([gamma0, *(w.gamma for w in plan.waypoints)])
-        durations = segment_times(qs, self.cfg.segment_s)
-        last = len(qs) - 1
-        dt = 1.0 / self.cfg.rate_hz
-        ticks = int(np.ceil(durations.sum() / dt))
-        self.status(Activity.EXECUTING, f"streaming plan {msg.plan_id}: {ticks + 1} commands at {self.cfg.rate_hz:.0f} Hz")
+        durations = segment_times(qs, msg.segment_s)
+        rate, dt = msg.rate_hz, 1.0 / msg.rate_hz
+        ticks = stream_length(rate, durations)
+        self.status(Activity.EXECUTING, f"streaming plan {msg.plan_id}: {ticks + 1} commands at {rate:.0f} Hz")
         t0 = time.perf_counter()
         for seq in range(ticks + 1):
             if stop.is_set():
                 return
-            phase = min(phase_at(seq * dt, durations), float(last))
+            phase = stream_phase(seq, rate, durations)
             q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
             tau = self.controller(q, gamma)
             cmd = schema.Command(

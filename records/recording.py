@@ -81,11 +81,11 @@ def _layout(cls) -> tuple[tuple[str, str, type | None], ...]:
     Cached: msgspec.structs.fields evaluates the annotations afresh on every call, and
     that was 95% of the recorder's time per message (0.14 ms, at 1.1 k messages/s).
     """
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls)  # without the fields' Annotated bounds
     out = []
     for f in msgspec.structs.fields(cls):
         args = typing.get_args(hints[f.name])
-        if f.type is bytes:
+        if hints[f.name] is bytes:
             out.append((f.name, "array", None))
         elif args and isinstance(args[0], type) and issubclass(args[0], msgspec.Struct):
             out.append((f.name, "structs", args[0]))

@@ -8,9 +8,16 @@ and sessions wire.session).
   (C++, JS, Rust) can read it.
 - Each carries `version`. A receiver reads the version first and refuses any other
   with a message that names both, before looking at the fields.
-- Arrays travel as little-endian float64 bytes (`pack` / `unpack`), with their
-  shape stated beside each field.
-- The Zenoh encoding names the schema: `application/msgpack;glovebox.Command/1`.
+- Arrays travel as little-endian float64 bytes (`pack` / `unpack`). Each message
+  declares every array's shape (`SHAPES`), in numbers or in its dimensions: n
+  joints, k contact candidates. `decode` checks every array against it, and
+  bounds every string, list and number (msgspec's constraints), so a message that
+  decodes is one a receiver can index without another check.
+- Strings are bounded: names (who, plan ids, joints) 64 characters, texts
+  (reasons, faults) 1 KiB; a sender clips its own text (`clip`).
+- A plan is identified by the digest of its bytes (`digest`): the approval names
+  the content the supervisor saw, not only its id.
+- The Zenoh encoding names the schema: `application/msgpack;glovebox.Command/2`.
 - Times are `time.time_ns()`: wall clock, so that processes on different machines
   compare stamps (keep their clocks synchronised, e.g. by PTP, when deployed).
 """
@@ -18,15 +25,38 @@ and sessions wire.session).
 from __future__ import annotations
 
 import enum
+import hashlib
 import math
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 import msgspec
 import numpy as np
 
 from wire.errors import WireError
 
-VERSION = 1
+VERSION = 2
+
+#: the most joints, contact candidates and waypoints a message may carry: above any
+#: robot and path this product plans (Valkyrie's arms and torso are 17 joints; a
+#: 40 cm path with its settle phase is under 40 waypoints), and small enough that
+#: the largest legal message fits Zenoh's limit (wire.session.MAX_MESSAGE)
+MAX_JOINTS = 32
+MAX_CONTACTS = 16
+MAX_WAYPOINTS = 128
+MAX_NAME = 64
+MAX_TEXT = 1024
+#: the fastest command stream (Hz)
+MAX_RATE_HZ = 1000.0
+
+Name = Annotated[str, msgspec.Meta(max_length=MAX_NAME)]
+Text = Annotated[str, msgspec.Meta(max_length=MAX_TEXT)]
+#: a SHA-256 in hex
+Digest = Annotated[str, msgspec.Meta(pattern="^[0-9a-f]{64}$")]
+Count = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
+Stamp = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]  # ns
+#: float64 bytes: 4096 numbers at most, above any array a message declares
+Array = Annotated[bytes, msgspec.Meta(max_length=8 * 4096)]
+Phase = Annotated[float, msgspec.Meta(ge=0.0, le=float(MAX_WAYPOINTS))]
 
 
 class Mode(enum.StrEnum):
@@ -60,107 +90,140 @@ STOPPED = (Mode.HOLD, *LATCHED)
 class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     version: int = VERSION
     SCHEMA: ClassVar[str] = ""
+    #: each array field's shape, in numbers and in the message's dimensions (n, k)
+    SHAPES: ClassVar[dict[str, tuple]] = {}
+    #: dimensions the message declares by a list's length, e.g. {"n": "joint_names"}
+    DIMS: ClassVar[dict[str, str]] = {}
+    #: bytes: more than the largest legal message of the class takes (tests/wire/test_schema.py);
+    #: a receiver refuses a bigger payload before it copies it out of Zenoh
+    MAX_BYTES: ClassVar[int] = 8 << 10
 
 
 class Goal(Message):
     """key `goal`: the supervisor's target for the bar's centre."""
 
     SCHEMA = "glovebox.Goal"
-    goal_id: int
-    stamp_ns: int
-    target: bytes  # (2,) x, y in m, world frame
-    who: str = ""
+    SHAPES = {"target": (2,)}
+    MAX_BYTES = 1 << 10
+    goal_id: Count
+    stamp_ns: Stamp
+    target: Array  # (2,) x, y in m, world frame
+    who: Name = ""
 
 
 class PlanWaypoint(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    index: int
-    status: str  # "solved" | "failed"
-    reason: str
-    q: bytes  # (n,) rad
-    tau: bytes  # (n,) N·m, Eq. 10
-    gamma: bytes  # (k,) N, one per contact candidate
-    contact_points: bytes  # (k, 3) m, where each candidate's force acts on the link
-    contact_forces: bytes  # (k, 3) N, force on the robot
-    zmp: bytes  # (2,) m
-    fzmp: bytes  # (2,) m
-    object: bytes  # (3,) m, the bar's centre
-    object_desired: bytes  # (2,) m
-    hands: bytes  # (2, 3) m, where each palm holds the bar
+    SHAPES: ClassVar[dict[str, tuple]] = {
+        "q": ("n",),
+        "tau": ("n",),
+        "gamma": ("k",),
+        "contact_points": ("k", 3),
+        "contact_forces": ("k", 3),
+        "zmp": (2,),
+        "fzmp": (2,),
+        "object": (3,),
+        "object_desired": (2,),
+        "hands": (2, 3),
+    }
+    index: Annotated[int, msgspec.Meta(ge=0, lt=MAX_WAYPOINTS)]
+    status: Annotated[str, msgspec.Meta(max_length=16)]  # "solved" | "failed"
+    reason: Text
+    q: Array  # (n,) rad
+    tau: Array  # (n,) N·m, Eq. 10
+    gamma: Array  # (k,) N, one per contact candidate
+    contact_points: Array  # (k, 3) m, where each candidate's force acts on the link
+    contact_forces: Array  # (k, 3) N, force on the robot
+    zmp: Array  # (2,) m
+    fzmp: Array  # (2,) m
+    object: Array  # (3,) m, the bar's centre
+    object_desired: Array  # (2,) m
+    hands: Array  # (2, 3) m, where each palm holds the bar
 
 
 class Plan(Message):
-    """key `plan`: a preview. Only a feasible plan may be approved."""
+    """key `plan`: a preview. Only a feasible plan may be approved, and only by its digest."""
 
     SCHEMA = "glovebox.Plan"
-    plan_id: str
-    goal_id: int
-    stamp_ns: int
+    SHAPES = {"start_q": ("n",), "start_gamma": ("k",)}
+    MAX_BYTES = 1 << 20
+    DIMS = {"n": "joint_names", "k": "contact_names"}
+    plan_id: Name
+    goal_id: Count
+    stamp_ns: Stamp
     feasible: bool
-    reason: str  # why not feasible, in words; "" when feasible
-    joint_names: list[str]
-    contact_names: list[str]
-    start_q: bytes  # (n,) the measured configuration planned from: where the approved path starts
-    segment_s: float  # execution time per waypoint segment
-    waypoints: list[PlanWaypoint]
-    plan_ms: float = 0.0
+    reason: Text  # why not feasible, in words; "" when feasible
+    joint_names: Annotated[list[Name], msgspec.Meta(min_length=1, max_length=MAX_JOINTS)]
+    contact_names: Annotated[list[Name], msgspec.Meta(max_length=MAX_CONTACTS)]
+    start_q: Array  # (n,) rad, the measured configuration planned from: where the approved path starts
+    start_gamma: Array  # (k,) N, the support measured then
+    segment_s: Annotated[float, msgspec.Meta(gt=0.0, le=60.0)]  # execution time per waypoint segment
+    rate_hz: Annotated[float, msgspec.Meta(gt=0.0, le=MAX_RATE_HZ)]  # the stream's: command seq is due seq / rate_hz s in
+    waypoints: Annotated[list[PlanWaypoint], msgspec.Meta(max_length=MAX_WAYPOINTS)]
+    plan_ms: Annotated[float, msgspec.Meta(ge=0.0)] = 0.0
 
 
 class ApproveRequest(Message):
-    """query on `approve` (the bridge's queryable)."""
+    """query on `approve` (the bridge's queryable): approve exactly this content."""
 
     SCHEMA = "glovebox.ApproveRequest"
-    plan_id: str
-    who: str = ""
+    MAX_BYTES = 1 << 10
+    plan_id: Name
+    digest: Digest  # of the plan's bytes as the supervisor was shown them
+    who: Name = ""
 
 
 class ApproveReply(Message):
     """The bridge's answer to an ApproveRequest."""
 
     SCHEMA = "glovebox.ApproveReply"
-    plan_id: str
+    plan_id: Name
     accepted: bool
-    reason: str
+    reason: Text
 
 
 class Approval(Message):
     """key `approved`: the bridge's every approval decision, for the record; the planner
-    streams a plan when its approval is `accepted`."""
+    streams a plan when its approval is `accepted` and the digest is its own plan's."""
 
     SCHEMA = "glovebox.Approval"
-    plan_id: str
-    who: str  # who asked: for the GUI, "app:<browser>", the browser holding control
-    stamp_ns: int
+    plan_id: Name
+    digest: Annotated[str, msgspec.Meta(max_length=64)]  # "" when the request could not be read
+    who: Name  # who asked: for the GUI, "app:<browser>", the browser holding control
+    stamp_ns: Stamp
     accepted: bool
-    reason: str
+    reason: Text
 
 
 class Abort(Message):
     """key `abort`: stop now. The bridge holds and latches until a Reset."""
 
     SCHEMA = "glovebox.Abort"
-    stamp_ns: int
-    who: str = ""
-    reason: str = ""
+    stamp_ns: Stamp
+    who: Name = ""
+    reason: Text = ""
 
 
 class Reset(Message):
     """key `reset`: clear a latched abort or fault."""
 
     SCHEMA = "glovebox.Reset"
-    stamp_ns: int
-    who: str = ""
+    MAX_BYTES = 1 << 10
+    stamp_ns: Stamp
+    who: Name = ""
 
 
 class Command(Message):
     """key `cmd`: one tick of the approved plan's stream."""
 
     SCHEMA = "glovebox.Command"
-    seq: int  # strictly increasing within a plan
-    stamp_ns: int
-    plan_id: str
-    q_des: bytes  # (n,) rad
-    tau_ff: bytes  # (n,) N·m
-    phase: float  # position along the path [start_q, waypoint 0, …]: 0 at start_q, k at waypoint k−1
+    SHAPES = {"q_des": ("n",), "tau_ff": ("n",)}
+    MAX_BYTES = 2 << 10
+    seq: Count  # from 0, one per period of the plan's rate_hz
+    stamp_ns: Stamp  # the sender's clock
+    plan_id: Name
+    q_des: Array  # (n,) rad
+    tau_ff: Array  # (n,) N·m, Eq. 10
+    #: position along the path [start_q, waypoint 0, …], 0 at start_q, k at waypoint k−1: the plan's at seq / rate_hz
+    phase: Phase
     final: bool = False
 
 
@@ -168,37 +231,54 @@ class State(Message):
     """key `state`: what the bridge measures and decides."""
 
     SCHEMA = "glovebox.State"
-    seq: int
-    stamp_ns: int
+    MAX_BYTES = 64 << 10
+    SHAPES = {
+        "q": ("n",),
+        "tau": ("n",),
+        "contact_forces": ("k", 3),
+        "contact_points": ("k", 3),
+        "gamma": ("k",),
+        "zmp": (2,),
+        "fzmp": (2,),
+        "object": (3,),
+        "hands": (2, 3),
+    }
+    seq: Count
+    stamp_ns: Stamp
     mode: Mode
-    mode_since_ns: int  # when the bridge entered this mode
-    plan_id: str  # the approved plan, "" when none
-    q: bytes  # (n,) rad
-    tau: bytes  # (n,) N·m, applied after clamping
-    contact_forces: bytes  # (k, 3) N, force on the robot at each candidate
-    contact_points: bytes  # (k, 3) m
-    gamma: bytes  # (k,) N
-    zmp: bytes  # (2,) m
-    fzmp: bytes  # (2,) m
+    mode_since_ns: Stamp  # when the bridge entered this mode, on its wall clock
+    plan_id: Name  # the approved plan, "" when none
+    q: Array  # (n,) rad
+    tau: Array  # (n,) N·m, applied after clamping
+    contact_forces: Array  # (k, 3) N, force on the robot at each candidate
+    contact_points: Array  # (k, 3) m
+    gamma: Array  # (k,) N
+    zmp: Array  # (2,) m
+    fzmp: Array  # (2,) m
     zmp_distance: float  # m, |ZMP - centre|
-    object: bytes  # (3,) m
-    hands: bytes  # (2, 3) m
-    phase: float
-    fault: str  # the last fault in words, "" when none
-    clamped: list[str]  # joints whose torque was clamped on the last command
-    accepted: int  # commands accepted since start
-    rejected: int  # commands rejected since start
-    last_reject: str
+    object: Array  # (3,) m
+    hands: Array  # (2, 3) m
+    phase: Phase
+    fault: Text  # the last fault in words, "" when none
+    clamped: Annotated[list[Name], msgspec.Meta(max_length=MAX_JOINTS)]  # joints clamped on the last command
+    accepted: Count  # commands accepted since start
+    rejected: Count  # commands rejected since start
+    last_reject: Text
+    #: every refusal since start (commands, plans, approvals, resets), by the rule that refused it
+    refusals: Annotated[dict[Name, Count], msgspec.Meta(max_length=64)] = {}
 
 
 class Status(Message):
     """key `status`: a process's state and its last event, in words."""
 
     SCHEMA = "glovebox.Status"
-    process: str
-    stamp_ns: int
-    state: str
-    text: str
+    MAX_BYTES = 16 << 10
+    process: Name
+    stamp_ns: Stamp
+    state: Name
+    text: Text
+    #: what the process counts (the recorder: written, dropped)
+    counters: Annotated[dict[Name, Count], msgspec.Meta(max_length=16)] = {}
 
 
 MESSAGES: tuple[type[Message], ...] = (Goal, Plan, ApproveRequest, ApproveReply, Approval, Abort, Reset, Command, State, Status)
@@ -218,7 +298,7 @@ def encode(msg: Message) -> bytes:
 
 
 def decode(cls: type[Message], payload: bytes) -> Message:
-    """Decode payload as cls; WireError naming what is wrong otherwise."""
+    """Decode payload as cls, every array checked against its shape; WireError naming what is wrong otherwise."""
     name = cls.SCHEMA
     try:
         version = _HEADER.decode(payload).version
@@ -227,9 +307,44 @@ def decode(cls: type[Message], payload: bytes) -> Message:
     if version != VERSION:
         raise WireError(f"{name}: schema version {version}, but this build speaks version {VERSION}")
     try:
-        return _DECODERS[cls].decode(payload)
+        msg = _DECODERS[cls].decode(payload)
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise WireError(f"{name}: {exc}") from None
+    dims = {d: len(getattr(msg, field)) for d, field in cls.DIMS.items()}
+    _check_shapes(msg, name, dims)
+    for w in getattr(msg, "waypoints", ()):
+        _check_shapes(w, f"{name}.waypoints[{w.index}]", dims)
+    return msg
+
+
+def _check_shapes(msg, where: str, dims: dict[str, int]) -> None:
+    """Every array of msg against its declared shape; a dimension first seen in an array is bound by it."""
+    for field, shape in type(msg).SHAPES.items():
+        size = len(getattr(msg, field))
+        if size % 8:
+            raise WireError(f"{where}.{field}: {size} bytes, not a whole number of float64")
+        count, fixed = size // 8, math.prod(d for d in shape if isinstance(d, int))
+        symbols = [d for d in shape if isinstance(d, str)]
+        if not symbols:
+            expected = fixed
+        elif symbols[0] in dims:
+            expected = dims[symbols[0]] * fixed
+        elif count % fixed == 0:
+            dims[symbols[0]], expected = count // fixed, count
+        else:
+            raise WireError(f"{where}.{field}: {count} float64 is not a multiple of {fixed}, for shape {shape}")
+        if count != expected:
+            raise WireError(f"{where}.{field}: {count} float64, expected {expected} for shape {shape} with {dims}")
+
+
+def digest(payload: bytes) -> str:
+    """The SHA-256 of a message's bytes, in hex: what identifies a plan's content."""
+    return hashlib.sha256(payload).hexdigest()
+
+
+def clip(text: str, limit: int = MAX_TEXT) -> str:
+    """text cut to fit a bounded field, with an ellipsis when cut: a sender's own strings always decode."""
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def pack(a) -> bytes:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import zenoh
 
-from wire.errors import SessionError
+from wire.errors import SessionError, WireError
 from wire.schema import VERSION, Message
 
 #: the bridge's router in the embedded default, and where the other processes connect
@@ -24,6 +24,10 @@ ROUTER = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
 #: µs a full link queue may hold up the sender before a droppable message is dropped
 DROP_WAIT_US = 50
+#: bytes: the largest message any session takes (Zenoh's default is 1 GiB). The largest
+#: legal message, a plan of MAX_WAYPOINTS with every field at its bound, is under it
+#: (tests/wire/test_schema.py); anything larger is no message of ours.
+MAX_MESSAGE = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,16 @@ class Endpoints:
         return cls("client", connect=connect or (ROUTER,))
 
 
+def payload(sample: zenoh.Sample | zenoh.Query, cls: type[Message]) -> bytes:
+    """A sample's (or query's) payload, refused before it is copied out of Zenoh when it is bigger
+    than any legal message of cls: copying 10 MiB out held the GIL 2.5-13 ms."""
+    data = sample.payload
+    size = 0 if data is None else len(data)
+    if size > cls.MAX_BYTES:
+        raise WireError(f"{cls.SCHEMA}: {size} bytes, more than the {cls.MAX_BYTES} the largest legal one takes")
+    return b"" if data is None else data.to_bytes()
+
+
 def encoding(cls: type[Message]) -> zenoh.Encoding:
     """The Zenoh encoding that names cls's schema: `application/msgpack;glovebox.Command/1`."""
     return zenoh.Encoding("application/msgpack").with_schema(f"{cls.SCHEMA}/{VERSION}")
@@ -64,11 +78,16 @@ def tcp_port(endpoint: str) -> tuple[str, int] | None:
 
 
 def check_free(endpoint: str) -> None:
-    """SessionError when a tcp endpoint to listen on is already taken: never move to another port silently."""
+    """SessionError when a tcp endpoint to listen on is already taken: never move to another port silently.
+
+    Only a live listener counts: the connections a closed router leaves in TIME_WAIT
+    (for a minute) do not, as Zenoh's own listener binds through them (SO_REUSEADDR).
+    """
     hp = tcp_port(endpoint)
     if hp is None:
         return
     with socket.socket(socket.AF_INET6 if ":" in hp[0] else socket.AF_INET) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(hp)
         except OSError as exc:
@@ -97,6 +116,10 @@ def config(ep: Endpoints) -> zenoh.Config:
         # message for that link: with a slow subscriber (the recorder under load) those
         # waits added up to 40 ms stalls of `cmd` to the bridge, and its watchdog fired
         cfg.insert_json5("transport/link/tx/queue/congestion_control/drop/wait_before_drop", str(DROP_WAIT_US))
+    cfg.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE))
+    # between processes on one host Zenoh passes large payloads through shared memory by
+    # default, past max_message_size (a 10 MiB put reached a session limited to 100 kB)
+    cfg.insert_json5("transport/shared_memory/enabled", "false")
     if ep.mode not in ("router", "peer", "client"):
         raise SessionError(f"zenoh mode {ep.mode!r} must be router, peer or client")
     cfg.insert_json5("mode", json.dumps(ep.mode))

@@ -32,6 +32,7 @@ def plan(goal_id, feasible=True, reason="") -> schema.Plan:
         for i in range(3)
     ]  # fmt: skip
     return schema.Plan(
-        plan_id=f"p{goal_id}", goal_id=goal_id, stamp_ns=0, feasible=feasible, reason=reason, joint_names=[], contact_names=[],
-        start_q=z(np.zeros(N)), segment_s=0.5, waypoints=wps,
+        plan_id=f"p{goal_id}", goal_id=goal_id, stamp_ns=0, feasible=feasible, reason=reason,
+        joint_names=[f"j{i}" for i in range(N)], contact_names=[f"c{i}" for i in range(K)], start_q=z(np.zeros(N)),
+        start_gamma=z(np.zeros(K)), segment_s=0.5, rate_hz=500.0, waypoints=wps,
     )  # fmt: skip

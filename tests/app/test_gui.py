@@ -23,7 +23,7 @@ class Recorder:
     def send_goal(self, goal):
         self.goals.append(goal)
 
-    def approve(self, plan_id, who):
+    def approve(self, plan_id, digest, who):
         self.approvals.append((plan_id, who))
         return self.answer
 

@@ -1,123 +1,216 @@
-"""The bridge's rules, driven directly: each one must refuse what it is there to refuse."""
+"""The bridge's rules, driven directly: each one must refuse what it is there to refuse.
+
+The plan here is a synthetic VerifiedPlan (bridge.verify derives real ones; see
+test_verify): 5 points 0.025 rad apart, streamed at 1 kHz, with a reference torque
+of 3 N·m on every joint.
+"""
 
 import numpy as np
 import pytest
 
 from bridge.safety import Guard, Limits, Rules
+from bridge.verify import VerifiedPlan
+from planner.trajectory import interpolate, segment_times, stream_length
 from wire.schema import Mode
 
-N = 8
+N, K = 8, 4
 NAMES = [f"j{i}" for i in range(N)]
 MS = 1_000_000
-PATH = np.linspace(np.zeros(N), np.full(N, 0.1), 5)  # 5 waypoints, 0.025 rad apart
+PATH = np.linspace(np.zeros(N), np.full(N, 0.1), 5)  # 5 points, 0.025 rad apart
+SUPPORT = np.linspace(np.zeros(K), np.full(K, 20.0), 5)
+RATE = 1000.0
+TAU = 3.0
 
 
-def _guard(**kw) -> Guard:
+def _plan(plan_id="p1", digest="d" * 64, tau=TAU) -> VerifiedPlan:
+    durations = segment_times(PATH, 0.5)
+    phases = np.linspace(0.0, 4.0, 17)
+    return VerifiedPlan(plan_id, digest, RATE, PATH, SUPPORT, durations, phases, np.full((17, N), tau), 0.05, 0.1)
+
+
+def _guard(**rules) -> Guard:
     lim = Limits(
         q_min=np.full(N, -1.0),
         q_max=np.full(N, 1.0),
         effort=np.full(N, 10.0),
+        velocity=np.full(N, 5.0),
         safe_radius=0.15,
-        rules=Rules(max_step=0.03, **kw),
+        rules=Rules(**({"max_step": 0.03} | rules)),
     )
-    return Guard(lim, NAMES)
+    return Guard(lim, NAMES, contacts=K)
 
 
-def _armed(now=0) -> Guard:
-    g = _guard()
-    g.saw_plan("p1", True, PATH)
-    assert g.approve("p1", PATH[0], now) == (True, "accepted")
+def _armed(plan: VerifiedPlan | None = None, **rules) -> Guard:
+    plan = _plan() if plan is None else plan
+    g = _guard(**rules)
+    assert g.saw_plan(plan.plan_id, plan.digest, 0, 0) == ""
+    assert g.approve(plan, PATH[0], 0) == (True, "accepted")
     return g
 
 
-def _cmd(g, seq, phase, now, q=None, tau=None, plan="p1", stamp=None, final=False):
-    q = PATH[0] + phase * 0.025 if q is None else q
-    tau = np.zeros(N) if tau is None else tau
-    return g.command(seq, now if stamp is None else stamp, plan, q, tau, phase, final, now)
+def _cmd(g, seq, now=None, skew=0, **change):
+    """Command seq as the planner streams it, received at now (default seq ms), its stamp skewed by `skew` ns."""
+    plan = g.stream.plan if g.stream else _plan()
+    now = seq * MS if now is None else now
+    phase = plan.phase_of(seq)
+    fields = dict(
+        stamp=now + skew, plan=plan.plan_id, q=interpolate(PATH, phase), tau=plan.tau_at(phase), phase=phase, final=False
+    )
+    f = fields | change
+    return g.command(seq, f["stamp"], f["plan"], f["q"], f["tau"], f["phase"], f["final"], now)
 
 
 def test_no_motion_without_approval():
     g = _guard()
-    d = _cmd(g, 0, 0.0, 0)
+    d = _cmd(g, 0)
     assert not d.accepted and "no approved plan" in d.reason and g.rejected == 1
 
 
-def test_only_the_latest_feasible_plan_is_approved():
+def test_only_the_latest_plan_as_shown_is_approved():
     g = _guard()
-    assert g.approve("p1", PATH[0], 0) == (False, "no plan has been seen on `plan`")
-    g.saw_plan("p1", True, PATH)
-    g.saw_plan("p2", True, PATH)
-    ok, why = g.approve("p1", PATH[0], 0)
+    assert "no plan has been seen" in g.approve(_plan(), PATH[0], 0)[1]
+    g.saw_plan("p1", "a" * 64, 0, 0)
+    g.saw_plan("p2", "b" * 64, 0, 0)
+    ok, why = g.approve(_plan("p1", "a" * 64), PATH[0], 0)
     assert not ok and "stale" in why and "p2" in why
-    g.saw_plan("p3", False, PATH)
-    ok, why = g.approve("p3", PATH[0], 0)
-    assert not ok and "not feasible" in why
-    assert g.mode == Mode.IDLE
+    ok, why = g.approve(_plan("p2", "c" * 64), PATH[0], 0)
+    assert not ok and "is not the plan the bridge has" in why
+    assert g.mode == Mode.IDLE and g.refusals["approve-stale"] == 1 and g.refusals["approve-digest"] == 1
+
+
+def test_another_plan_under_a_seen_id_is_refused_and_the_first_kept():
+    g = _guard()
+    assert g.saw_plan("p1", "a" * 64, 0, 0) == ""
+    assert "already seen with other content" in g.saw_plan("p1", "b" * 64, 0, 0)
+    assert g.saw_plan("p1", "a" * 64, 0, 0) == ""  # the same plan again is the same plan
+    assert g.latest[1] == "a" * 64 and g.refusals["plan-id-reused"] == 1
+    assert g.approve(_plan("p1", "a" * 64), PATH[0], 0)[0]
 
 
 def test_a_plan_that_starts_elsewhere_is_refused():
     g = _guard()
-    g.saw_plan("p1", True, PATH)
-    ok, why = g.approve("p1", PATH[0] + 0.1, 0)
+    g.saw_plan("p1", "d" * 64, 0, 0)
+    ok, why = g.approve(_plan(), PATH[0] + 0.1, 0)
     assert not ok and "from the measured configuration" in why
 
 
-def test_a_valid_stream_runs_to_the_end():
+def test_a_valid_stream_runs_to_the_end_and_holds_the_plans_support():
     g = _armed()
-    for seq, phase in enumerate(np.linspace(0, 4, 17)):
-        d = _cmd(g, seq, phase, seq * MS, final=seq == 16)
+    plan = g.stream.plan
+    last = stream_length(RATE, plan.durations)
+    for seq in range(last + 1):
+        d = _cmd(g, seq, final=seq == last)
         assert d.accepted, d.reason
-    assert g.mode == Mode.IDLE and d.final and g.approved is None
+        if seq == 600:
+            np.testing.assert_allclose(g.support, interpolate(SUPPORT, plan.phase_of(600)))
+    assert g.mode == Mode.IDLE and d.final and g.stream is None and np.all(g.support == SUPPORT[-1])
 
 
 @pytest.mark.parametrize(
-    "change, words",
+    "change, rule, words",
     [
-        (dict(plan="other"), "is not the approved plan"),
-        (dict(stamp=-100 * MS), "stale"),
-        (dict(q=np.full(N, np.nan)), "NaN"),
-        (dict(tau=np.full(N, np.inf)), "NaN or infinity"),
-        (dict(q=np.zeros(3)), "must both be (8,)"),
-        (dict(q=PATH[1] + 0.05), "strays"),
-        (dict(q=np.full(N, 1.5)), "outside its limits"),
+        (dict(plan="other"), "plan", "is not the approved plan"),
+        (dict(q=np.full(N, np.nan)), "nan", "NaN"),
+        (dict(tau=np.full(N, np.inf)), "nan", "NaN or infinity"),
+        (dict(q=np.zeros(3)), "shape", "must both be (8,)"),
+        (dict(q=PATH[1] + 0.05), "path", "strays"),
+        (dict(q=np.full(N, 1.5)), "joint-limit", "outside its limits"),
+        (dict(tau=np.full(N, 2 * TAU)), "tau", "is not the plan's Eq. 10 torque"),
+        (dict(tau=np.full(N, 5 * TAU)), "tau", "is not the plan's Eq. 10 torque"),
+        (dict(tau=np.full(N, 10.0)), "tau", "is not the plan's Eq. 10 torque"),  # sign(τ)·effort
+        (dict(phase=2.0), "phase", "but the plan is at"),
+        (dict(skew=-100 * MS), "stale", "stale"),
+        (dict(skew=+100 * MS), "stale", "in the future"),
     ],
 )
-def test_bad_commands_are_rejected_and_do_not_count(change, words):
+def test_a_lie_in_a_command_is_refused_and_the_stream_goes_on(change, rule, words):
     g = _armed()
-    assert _cmd(g, 0, 0.0, 0).accepted
-    d = _cmd(g, 1, 1.0, MS, **change)
+    assert _cmd(g, 0).accepted
+    d = _cmd(g, 1, **change)
     assert not d.accepted and words in d.reason and d.q is None
-    assert g.last_seq == 0 and g.rejected == 1
+    assert g.stream.last_seq == 0 and g.rejected == 1 and g.refusals[rule] == 1
+    assert _cmd(g, 2).accepted  # the genuine stream, unaffected
+
+
+def test_a_forged_seq_cannot_lock_the_stream_out():
+    g = _armed()
+    assert _cmd(g, 0).accepted
+    for seq in (2**62, 1000):
+        d = _cmd(g, seq, now=MS)
+        assert not d.accepted and "jumps" in d.reason
+    assert _cmd(g, 1).accepted and _cmd(g, 2).accepted
+    # a forged seq within the slack is the stream's own for all the bridge knows; it locks the
+    # genuine one out for at most seq_slack periods, under the watchdog
+    assert _cmd(g, 7, now=3 * MS).accepted
+    assert [_cmd(g, s).accepted for s in range(3, 9)] == [False] * 5 + [True]
+
+
+def test_the_stream_runs_no_faster_than_the_bridges_clock():
+    g = _armed()
+    for seq in range(0, 400, 4):  # 4 ms of plan time each millisecond of receipt: within the seq slack
+        d = _cmd(g, seq, now=seq * MS // 4)
+        if not d.accepted:
+            break
+    # refused once its stream time is max_age (50 ms) ahead of the bridge's clock
+    assert "ahead of its stream's start" in d.reason and 0.75 * seq * MS > g.limits.max_age_ns
+
+
+def test_speed_is_measured_on_the_bridges_clock():
+    g = _armed(max_step=0.1)
+    assert _cmd(g, 0).accepted
+    q = interpolate(PATH, g.stream.plan.phase_of(1)) + np.r_[0.009, np.zeros(N - 1)]  # 9 rad/s over 1 ms, on the path
+    d = _cmd(g, 1, q=q)
+    assert not d.accepted and "rad/s, beyond its limit" in d.reason
+    assert _cmd(g, 2).accepted
+
+
+def test_a_burst_after_a_network_stall_is_not_speed():
+    g = _armed()
+    assert _cmd(g, 0).accepted
+    for seq in range(1, 30):  # 29 commands of 1 ms each arrive at once, 30 ms late
+        assert _cmd(g, seq, now=30 * MS, skew=(seq - 30) * MS).accepted, g.last_reject
+
+
+@pytest.mark.parametrize("skew_ms", [-45, 45])
+def test_a_clock_skew_between_the_machines_neither_refuses_fresh_nor_passes_old_commands(skew_ms):
+    g = _guard()
+    g.saw_plan("p1", "d" * 64, 0, skew_ms * MS)  # the plan, stamped by the planner's skewed clock
+    g.approve(_plan(), PATH[0], 0)
+    for seq in range(10):
+        assert _cmd(g, seq, skew=skew_ms * MS).accepted, g.last_reject
+    d = _cmd(g, 100, now=100 * MS, skew=(skew_ms - 90) * MS)  # stamped 90 ms before its receipt
+    assert not d.accepted and "stale" in d.reason
 
 
 def test_replayed_and_backward_commands_are_rejected():
     g = _armed()
-    assert _cmd(g, 5, 1.0, 0).accepted
-    assert "replayed" in _cmd(g, 5, 1.0, MS).reason
-    assert "replayed" in _cmd(g, 4, 1.0, MS).reason
-    assert "phase" in _cmd(g, 6, 0.5, MS).reason
+    assert "jumps from -1" in _cmd(g, 5).reason  # a stream starts at seq 0, give or take the slack
+    assert _cmd(g, 3).accepted
+    assert "replayed" in _cmd(g, 3, now=6 * MS).reason
+    assert "replayed" in _cmd(g, 2, now=6 * MS).reason
 
 
-def test_jumps_are_rejected_even_on_the_path():
-    g = _armed()
-    d = _cmd(g, 0, 4.0, 0)  # the end of the path, 0.1 rad from the start in one command
+def test_jumps_are_rejected_even_within_the_path_tolerance():
+    g = _armed(max_step=0.03)
+    side = np.r_[0.019, np.zeros(N - 1)]
+    assert _cmd(g, 0, now=10 * MS, q=PATH[0] - side).accepted  # 0.019 rad off the path: within its tolerance
+    d = _cmd(g, 1, now=11 * MS, q=interpolate(PATH, g.stream.plan.phase_of(1)) + side)  # the other side, 0.038 rad away
     assert not d.accepted and "jumps" in d.reason
 
 
 def test_torque_is_clamped_and_reported():
-    g = _armed()
-    tau = np.zeros(N)
-    tau[2] = -25.0
-    d = _cmd(g, 0, 0.0, 0, tau=tau)
-    assert d.accepted and d.tau[2] == -10.0 and d.clamped == ["j2"]
+    plan = _plan(tau=-25.0)
+    g = _armed(plan)
+    d = _cmd(g, 0)
+    assert d.accepted and np.all(d.tau == -10.0) and d.clamped == NAMES
 
 
-def test_watchdog_holds_the_last_configuration():
+def test_watchdog_holds_on_the_monotonic_clock():
     g = _armed()
-    assert _cmd(g, 0, 0.0, 0).accepted
+    assert _cmd(g, 0).accepted
     assert g.tick(19 * MS) == "" and g.mode == Mode.EXECUTING
     assert "watchdog" in g.tick(21 * MS) and g.mode == Mode.HOLD
-    assert "no approved plan" in _cmd(g, 1, 0.1, 22 * MS).reason
+    assert "no approved plan" in _cmd(g, 1, now=22 * MS).reason
 
 
 def test_an_approval_without_stream_times_out():
@@ -125,19 +218,20 @@ def test_an_approval_without_stream_times_out():
     assert "no command stream" in g.tick(2_000 * MS) and g.mode == Mode.HOLD
 
 
-def test_abort_latches_until_reset():
+def test_abort_latches_until_reset_and_reset_is_refused_while_moving():
     g = _armed()
-    assert _cmd(g, 0, 0.0, 0).accepted
+    assert _cmd(g, 0).accepted
+    assert "executing; abort it first" in g.reset() and g.mode == Mode.EXECUTING
     assert g.abort("alice", "test") == "aborted by alice: test"
     assert g.mode == Mode.ABORTED
-    assert not _cmd(g, 1, 0.1, MS).accepted
-    g.saw_plan("p2", True, PATH)
-    ok, why = g.approve("p2", PATH[0], MS)
+    assert not _cmd(g, 1).accepted
+    g.saw_plan("p2", "e" * 64, MS, MS)
+    ok, why = g.approve(_plan("p2", "e" * 64), PATH[0], MS)
     assert not ok and "reset it first" in why
     g.tick(10_000 * MS)
     assert g.mode == Mode.ABORTED
-    g.reset()
-    assert g.mode == Mode.IDLE and g.approve("p2", PATH[0], MS)[0]
+    assert g.reset() == ""
+    assert g.mode == Mode.IDLE and g.approve(_plan("p2", "e" * 64), PATH[0], MS)[0]
 
 
 def test_planner_lost_holds_only_while_moving():
@@ -148,8 +242,17 @@ def test_planner_lost_holds_only_while_moving():
 
 
 @pytest.mark.parametrize("distance", [0.1501, float("nan")])
-def test_zmp_outside_the_circle_is_a_latched_fault(distance):
-    g = _armed()
+@pytest.mark.parametrize("mode", ["armed", "idle", "aborted"])
+def test_zmp_outside_the_circle_is_a_latched_fault_in_every_mode(distance, mode):
+    g = _armed() if mode == "armed" else _guard()
+    if mode == "aborted":
+        g.abort("bob", "")
     assert "outside the safe circle" in g.check_zmp(distance)
     assert g.mode == Mode.FAULT
     assert g.check_zmp(0.0) == "" and g.mode == Mode.FAULT
+    assert "still FAULT" in g.abort("carol", "") and g.mode == Mode.FAULT
+
+
+def test_a_backend_fault_latches():
+    g = _armed()
+    assert "backend: measure raised" in g.backend_failed("measure raised OSError") and g.mode == Mode.FAULT

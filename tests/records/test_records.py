@@ -126,7 +126,7 @@ def test_replay_cannot_command(recorded, monkeypatch):
     stop.set()
     t.join(10)
     assert errors == []
-    assert Refuse().approve("p", "x") == (False, "replay: nothing can be approved")
+    assert Refuse().approve("p", "0" * 64, "x") == (False, "replay: nothing can be approved")
 
 
 def test_report_summarises_the_motion(recorded, tmp_path):

@@ -7,7 +7,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from glovebox.harness import Stack, wait_for
+from glovebox.harness import ProbePlanner, Stack, wait_for
 from wire import schema
 
 TARGET = [0.0, 1.02]  # the paper's path: 40 cm forward of the bar's start
@@ -109,60 +109,35 @@ def test_bridge_killed_stops_the_stream_and_the_planner_says_so(stack):
     assert stack.procs["planner"].poll() is None
 
 
-def _plan_msg(stack: Stack, q0: np.ndarray) -> schema.Plan:
-    def wp(i, q):
-        z = schema.pack(np.zeros(2))
-        return schema.PlanWaypoint(
-            index=i, status="solved", reason="", q=schema.pack(q), tau=schema.pack(np.zeros(8)), gamma=schema.pack(np.zeros(4)),
-            contact_points=schema.pack(np.zeros((4, 3))), contact_forces=schema.pack(np.zeros((4, 3))),
-            zmp=z, fzmp=z, object=schema.pack(np.zeros(3)), object_desired=z, hands=schema.pack(np.zeros((2, 3))),
-        )  # fmt: skip
-
-    step = np.zeros(8)
-    step[1] = -0.01 * np.sign(q0[1])  # the left elbow, away from its limit
-    return schema.Plan(
-        plan_id="probe-1", goal_id=1, stamp_ns=time.time_ns(), feasible=True, reason="",
-        joint_names=[f"j{i}" for i in range(8)], contact_names=[], start_q=schema.pack(q0), segment_s=1.0,
-        waypoints=[wp(i, q0 + i * step) for i in range(3)],
-    )  # fmt: skip
-
-
-def test_bad_commands_are_rejected_and_nothing_moves(tmp_path):
+def test_bad_commands_are_rejected_and_nothing_moves(tmp_path, world):
     stack = Stack(tmp_path, bridge_args=["--watchdog-ms", "10000"], planner=False)
     try:
-        q0 = stack.q()
-        stack.put(stack.keys.plan, _plan_msg(stack, q0))
-        time.sleep(0.2)
-        assert stack.approve("probe-1").accepted
-
-        def cmd(seq, q, **kw):
-            fields = dict(
-                seq=seq, stamp_ns=time.time_ns(), plan_id="probe-1", q_des=schema.pack(q), tau_ff=schema.pack(np.zeros(8))
-            )
-            return schema.Command(**(fields | dict(phase=0.5) | kw))
-
-        good = q0.copy()
-        good[1] -= 0.005 * np.sign(q0[1])
-        stack.put(stack.keys.cmd, cmd(1, good))
+        probe = ProbePlanner(world)
+        plan = probe.plan("probe-1", stack.state, 0.02)
+        stack.put(stack.keys.plan, plan)
+        wait_for(lambda: "probe-1" in stack.digests, 2, "the probe's plan")
+        reply = stack.approve("probe-1")
+        assert reply.accepted, reply.reason
+        good = probe.command(plan, 0)
+        stack.put(stack.keys.cmd, good)
         wait_for(lambda: stack.state.accepted == 1, 2, "the good command")
-        nan = good.copy()
+        nan = schema.unpack(good.q_des, 8).copy()
         nan[3] = np.nan
-        wrong_version = msgspec.structs.replace(cmd(2, good), version=99)
         bad = [
             b"\x00\xffnot msgpack at all",
             b"",
-            schema.encode(cmd(3, nan)),
-            schema.encode(wrong_version),
-            schema.encode(cmd(1, good + 0.001)),  # replayed seq
-            schema.encode(cmd(4, good, plan_id="someone-else")),
-            schema.encode(cmd(5, good, stamp_ns=time.time_ns() - 10**9)),
+            schema.encode(probe.command(plan, 1, q_des=schema.pack(nan))),
+            schema.encode(msgspec.structs.replace(probe.command(plan, 2), version=99)),
+            schema.encode(probe.command(plan, 0)),  # replayed seq
+            schema.encode(probe.command(plan, 3, plan_id="someone-else")),
+            schema.encode(probe.command(plan, 4, stamp_ns=time.time_ns() - 10**9)),
             schema.encode(schema.Goal(goal_id=1, stamp_ns=0, target=schema.pack([0, 0]))),
         ]
         for payload in bad:
             stack.put(stack.keys.cmd, payload)
         end = wait_for(lambda: stack.state if stack.state.rejected == len(bad) else None, 3, "every bad command rejected")
         assert end.accepted == 1 and end.mode == "EXECUTING"
-        np.testing.assert_array_equal(stack.q(), good)
+        np.testing.assert_array_equal(stack.q(), schema.unpack(good.q_des, 8))
         assert stack.procs["bridge"].poll() is None
         log = stack.log("bridge")
         for words in ("not a msgpack message", "NaN", "schema version 99", "replayed", "not the approved plan", "stale"):

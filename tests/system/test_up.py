@@ -66,3 +66,32 @@ def test_a_busy_port_is_a_clear_error_not_a_silent_move():
             out, err = proc.communicate(timeout=30)
             assert proc.returncode == 2
             assert f"cannot listen on tcp/127.0.0.1:{busy}" in err and "Address already in use" in err
+
+
+def test_ctrl_c_then_up_again_at_once_comes_up(tmp_path):
+    """The router's closed connections linger in TIME_WAIT for a minute; only a live listener is a busy port."""
+    port, prefix = free_port(), f"test/{uuid.uuid4().hex[:8]}"
+    router, gui = f"tcp/127.0.0.1:{port}", free_port()
+    args = ("--router", router, "--port", str(gui), "--prefix", prefix, "--recordings", str(tmp_path))
+    for attempt in range(2):
+        proc = _up(*args)
+        try:
+            t0 = time.monotonic()
+            session = wait_for(lambda: try_open(router), 30, f"the router of glovebox up, start {attempt + 1}")
+            alive: dict[str, bool] = {}
+            seen = alive.update
+            with (
+                session,
+                session.liveliness().declare_subscriber(
+                    Keys(prefix).alive_all, lambda s, seen=seen: seen({str(s.key_expr).rsplit("/", 1)[-1]: True}), history=True
+                ),
+            ):
+                up_in = 30 - (time.monotonic() - t0)
+                wait_for(lambda alive=alive: alive.get("planner") and alive.get("app"), up_in, "everything up")
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=10)
+            assert proc.returncode == 0, err
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert "Address already in use" not in err

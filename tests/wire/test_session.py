@@ -3,4 +3,4 @@ from wire.session import encoding
 
 
 def test_encoding_names_the_schema():
-    assert str(encoding(schema.Command)) == "application/msgpack;glovebox.Command/1"
+    assert str(encoding(schema.Command)) == "application/msgpack;glovebox.Command/2"

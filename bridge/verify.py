@@ -1,0 +1,213 @@
+"""The bridge's own check of a plan before it may be approved: the physics, re-derived.
+
+A plan's `feasible`, its torques, ZMPs and contact points are the planner's claims,
+and the bridge takes none of them on its word. From the plan it takes only the path
+(q at [start_q, waypoint 0, …]), the support magnitudes γ there and the segment time,
+and derives the rest with its own model (the URDF and the scene, planner.check):
+
+- the joint limits at every point of the path;
+- the joint velocities along it, at the plan's segment times (planner.trajectory),
+  against the URDF's velocity limits;
+- the supports: γ ≥ 0, loaded only where the link touches its edge (γ·φ ≈ 0), at a
+  point on the link, and no link through an edge (φ ≥ 0);
+- the grasp: the palms the bar's length apart;
+- the torques of Eq. 10 at every point, against the effort limits;
+- the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults).
+
+What it derives is what it then holds the stream to: the Eq. 10 torque along the
+path, which every command's tau_ff must match, and the support to hold with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.check import Checker
+from planner.contact import ACTIVE_FORCE
+from planner.controller import Controller
+from planner.trajectory import interpolate, segment_times, stream_phase
+from planner.world import World
+from wire import schema
+
+#: what the bridge allows a plan, each in its own unit: rounding, not a margin
+JOINT_TOL = 1e-9  # rad
+PENETRATION_TOL = 1e-5  # m: no link through an edge
+FORCE_TOL = 1e-6  # N: a solver's γ ≥ 0 holds to its own tolerance
+COMPLEMENTARITY_TOL = 1e-3  # N·m: γ·φ of a loaded support
+GRASP_TOL = 1e-5  # m
+TORQUE_TOL = 1e-6  # N·m
+ZMP_TOL = 1e-9  # m
+#: the bridge's Eq. 10 torque is sampled this many times per segment, and on both sides of
+#: each point where a support engages or lets go (γ crosses ACTIVE_FORCE: N_S switches, and
+#: τ steps, by 0.63 N·m on the paper path); a command's reference is the linear
+#: interpolation of the samples at its phase. Measured on the paper path: within
+#: 0.005 N·m of Eq. 10 at the stream's own (q, γ), against a tolerance of 10% + 1 N·m
+#: (tests/bridge/test_verify.py)
+TAU_SAMPLES = 4
+#: phase on each side of a support's switch at which the torque is sampled
+SWITCH = 1e-9
+
+
+class PlanRefused(Exception):
+    """A plan the bridge will not approve; `rule` names the rule it breaks."""
+
+    def __init__(self, rule: str, reason: str):
+        super().__init__(reason)
+        self.rule = rule
+
+
+@dataclass(frozen=True)
+class VerifiedPlan:
+    """A plan as the bridge derived it, ready to be approved.
+
+    Attributes:
+        plan_id, digest: the plan, and the SHA-256 of its bytes.
+        rate_hz: the stream's rate: command seq is due seq / rate_hz s after the first.
+        path: (P, n) rad, [start_q, waypoint 0, …].
+        gamma: (P, k) N, the support at each point of the path.
+        durations: (P − 1,) s, each segment's time (planner.trajectory.segment_times).
+        tau_phase: (S,) the phases at which tau_ref is sampled, 0 … P − 1.
+        tau_ref: (S, n) N·m, Eq. 10 by the bridge's own model along the path.
+        peak_velocity: rad/s, the fastest joint speed along the path.
+        max_zmp: m, the ZMP's largest distance from the centre at the path's points.
+    """
+
+    plan_id: str
+    digest: str
+    rate_hz: float
+    path: np.ndarray
+    gamma: np.ndarray
+    durations: np.ndarray
+    tau_phase: np.ndarray
+    tau_ref: np.ndarray
+    peak_velocity: float
+    max_zmp: float
+
+    @property
+    def last(self) -> int:
+        """The last phase: the path's last point."""
+        return len(self.path) - 1
+
+    def tau_at(self, phase: float) -> np.ndarray:
+        """The reference torque at a phase: linear between the samples."""
+        i = int(np.clip(np.searchsorted(self.tau_phase, phase, side="right") - 1, 0, len(self.tau_phase) - 2))
+        s = (phase - self.tau_phase[i]) / (self.tau_phase[i + 1] - self.tau_phase[i])
+        return (1.0 - s) * self.tau_ref[i] + s * self.tau_ref[i + 1]
+
+    def phase_of(self, seq: int) -> float:
+        """The phase of command seq: where the stream is seq / rate_hz s after its start, as the planner computes it."""
+        return stream_phase(seq, self.rate_hz, self.durations)
+
+    def support_at(self, phase: float) -> np.ndarray:
+        """(k,) N: the plan's support at `phase`, linear between the path's points as the stream's.
+
+        Not the support of the point before it: between two points with their ZMP at
+        r_s − margin, holding with the earlier (smaller) support put the measured ZMP
+        1 mm outside r_s on the paper path, and the bridge faulted at its own hold.
+        """
+        return interpolate(self.gamma, min(phase, self.last))
+
+
+class Verifier:
+    """Derives a plan with the bridge's own model; built once per bridge, owns its Pinocchio data."""
+
+    def __init__(self, world: World):
+        self.world = world
+        self.robot, self.scene = world.robot, world.scene
+        self.checker = Checker(world.robot, world.scene, list(world.candidates))
+        self.controller = Controller(world.robot, world.scene, list(world.candidates))
+        self.names = [c.name for c in world.candidates]
+
+    def verify(self, msg: schema.Plan, digest: str) -> VerifiedPlan:
+        """The plan derived and checked, or PlanRefused naming the first rule it breaks."""
+        robot = self.robot
+        n, k = robot.nq, len(self.names)
+        if msg.joint_names != robot.joint_names or msg.contact_names != self.names:
+            raise PlanRefused("plan-model", f"plan {msg.plan_id} is for other joints or contacts than this robot's")
+        if not msg.feasible or not msg.waypoints or any(w.status != "solved" for w in msg.waypoints):
+            raise PlanRefused("plan-infeasible", f"plan {msg.plan_id} is not feasible: {msg.reason or 'no waypoint'}")
+        try:
+            path = np.array([schema.unpack(msg.start_q, n), *(schema.unpack(w.q, n) for w in msg.waypoints)])
+            gamma = np.array([schema.unpack(msg.start_gamma, k), *(schema.unpack(w.gamma, k) for w in msg.waypoints)])
+        except Exception as exc:  # a WireError: non-finite values
+            raise PlanRefused("plan-values", f"plan {msg.plan_id}: {exc}") from None
+        names = ["start", *(f"waypoint {w.index}" for w in msg.waypoints)]
+
+        out = np.maximum(robot.q_min - path, path - robot.q_max)
+        if np.any(out > JOINT_TOL):
+            i, j = np.unravel_index(np.argmax(out), out.shape)
+            raise PlanRefused(
+                "joint-limit",
+                f"plan {msg.plan_id}, {names[i]}: {robot.joint_names[j]} at {path[i, j]:.4f} rad is outside "
+                f"[{robot.q_min[j]}, {robot.q_max[j]}]",
+            )
+        durations = segment_times(path, msg.segment_s)
+        speed = np.abs(np.diff(path, axis=0)) / durations[:, None]
+        over = speed / robot.model.velocityLimit
+        if np.any(over > 1.0):
+            i, j = np.unravel_index(np.argmax(over), over.shape)
+            raise PlanRefused(
+                "velocity",
+                f"plan {msg.plan_id}, {names[i]} → {names[i + 1]}: {robot.joint_names[j]} at {speed[i, j]:.2f} rad/s "
+                f"exceeds its limit {robot.model.velocityLimit[j]} rad/s",
+            )
+        if np.any(gamma < -FORCE_TOL):
+            i, c = np.unravel_index(np.argmin(gamma), gamma.shape)
+            raise PlanRefused("support", f"plan {msg.plan_id}, {names[i]}: {self.names[c]} pulls ({gamma[i, c]:.3f} N)")
+        max_zmp = 0.0
+        for i, (q, g) in enumerate(zip(path, gamma)):
+            ev = self.checker.evaluate(q, g, np.zeros(2))
+            max_zmp = max(max_zmp, self._point(msg.plan_id, names[i], ev, measured=i == 0))
+        phases = self._samples(gamma)
+        tau = np.array([self.controller(interpolate(path, p), interpolate(gamma, p)) for p in phases])
+        return VerifiedPlan(msg.plan_id, digest, msg.rate_hz, path, gamma, durations, phases, tau, float(speed.max()), max_zmp)
+
+    @staticmethod
+    def _samples(gamma: np.ndarray) -> np.ndarray:
+        """Phases to sample Eq. 10 at: TAU_SAMPLES a segment, and either side of every support switch."""
+        phases = [np.linspace(0.0, len(gamma) - 1, TAU_SAMPLES * (len(gamma) - 1) + 1)]
+        a, b = gamma[:-1] - ACTIVE_FORCE, gamma[1:] - ACTIVE_FORCE
+        for i, c in zip(*np.nonzero(a * b < 0)):
+            s = i + a[i, c] / (a[i, c] - b[i, c])
+            phases.append([s - SWITCH, s + SWITCH])
+        return np.unique(np.clip(np.concatenate(phases), 0.0, len(gamma) - 1))
+
+    def _point(self, plan_id: str, where: str, ev, measured: bool) -> float:
+        """One point of the path against every rule; returns its ZMP's distance from the centre.
+
+        The start is where the robot was measured, in the support measured there (which the
+        bridge compares with its own measurement at approval): its contacts are as sensed,
+        not as planned, so only its torques and its ZMP are checked.
+        """
+        robot, scene = self.robot, self.scene
+        for c in () if measured else ev.contacts:
+            if c.phi < -PENETRATION_TOL:
+                raise PlanRefused("support", f"plan {plan_id}, {where}: {c.name}'s link is {-c.phi:.2e} m through its edge")
+            if c.gamma > ACTIVE_FORCE and c.gamma * max(c.phi, 0.0) > COMPLEMENTARITY_TOL:
+                raise PlanRefused(
+                    "support", f"plan {plan_id}, {where}: {c.gamma:.2f} N on {c.name}, whose link is {c.phi:.4f} m from its edge"
+                )
+            if c.gamma > ACTIVE_FORCE and not -1e-6 <= c.t <= 1 + 1e-6:
+                raise PlanRefused("support", f"plan {plan_id}, {where}: {c.name}'s support is off its link")
+        hands = [h.point for h in ev.hands]
+        grasp = abs(np.linalg.norm(hands[1][:2] - hands[0][:2]) - scene.object_length)
+        if grasp > GRASP_TOL and not measured:
+            raise PlanRefused("grasp", f"plan {plan_id}, {where}: the palms are {grasp:.2e} m off the bar's length")
+        over = np.abs(ev.tau) - robot.effort_limit
+        if np.any(over > TORQUE_TOL):
+            j = int(np.argmax(over))
+            raise PlanRefused(
+                "torque",
+                f"plan {plan_id}, {where}: Eq. 10 gives {robot.joint_names[j]} {ev.tau[j]:.2f} N·m, beyond its "
+                f"limit {robot.effort_limit[j]} N·m",
+            )
+        zmp = float(np.linalg.norm(ev.zmp - scene.zmp_desired))
+        if zmp > scene.safe_radius + ZMP_TOL:
+            raise PlanRefused(
+                "zmp",
+                f"plan {plan_id}, {where}: with its supports the ZMP is {zmp:.4f} m from the centre, outside the "
+                f"safe circle r_s = {scene.safe_radius}",
+            )
+        return zmp

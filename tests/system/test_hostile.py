@@ -1,0 +1,311 @@
+"""A genuine approved execution over Zenoh, and a second client that lies beside it.
+
+Real bridge, planner and recorder processes on 127.0.0.1. Each test runs the paper's
+40 cm path (the arms lean on the rims from the second waypoint) while `Liar`, a second
+client, sends well-formed lies and garbage. Each asserts what the bridge refused, by
+the rule it names, and that the genuine motion went on unaffected to its last waypoint.
+"""
+
+import os
+import signal
+import time
+
+import msgspec
+import numpy as np
+import pytest
+
+from glovebox.harness import Liar, Stack, wait_for
+from wire import schema
+
+FAR, NEAR = [0.0, 1.02], [0.0, 0.62]  # the paper path's end, and its start
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("hostile")
+    s = Stack(tmp, segment_time=0.5)
+    s.start("recorder", ["record", "--prefix", s.prefix, "--connect", s.router, "--out", str(tmp / "rec")])
+    wait_for(lambda: s.alive.get("recorder"), 30, "the recorder")
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def liar(stack, world):
+    x = Liar(stack, world)
+    yield x
+    x.close()
+
+
+def _goal(stack: Stack) -> schema.Plan:
+    """The paper path from wherever the robot is: out to its end, or back to its start."""
+    here = schema.unpack(stack.state.object, 3)[:2]
+    target = NEAR if here[1] > (NEAR[1] + FAR[1]) / 2 else FAR
+    plan = stack.goal(int(time.time_ns() % 2**31), target)
+    assert plan.feasible, plan.reason
+    return plan
+
+
+def _run(stack: Stack, plan: schema.Plan, during=None) -> tuple[schema.State, dict[str, int]]:
+    """Approve the genuine plan, call `during` mid-stream; the state it ended in, and what was
+    refused meanwhile (but as stale), by rule."""
+    before = stack.state
+    reply = stack.approve(plan.plan_id)
+    assert reply.accepted, reply.reason
+    stack.wait_mode("EXECUTING")
+    if during is not None:
+        time.sleep(1.2)  # past the second waypoint: the supports are loaded
+        during()
+    end = stack.wait_done(20)
+    assert end.mode == "IDLE", (end.mode, end.fault)
+    np.testing.assert_allclose(schema.unpack(end.q, 8), schema.unpack(plan.waypoints[-1].q, 8), atol=1e-12)
+    # the VM stalls a process for 30-95 ms now and then: a genuine command delayed past 50 ms
+    # is rightly refused as stale; nothing genuine is refused by any other rule
+    return end, _delta(end, before)
+
+
+def _refused(end: schema.State, before: schema.State, rule: str) -> int:
+    return end.refusals.get(rule, 0) - before.refusals.get(rule, 0)
+
+
+def _stream_lies(refused: dict[str, int], rule: str, sent: int = 5) -> None:
+    """Every lie refused, most by `rule`. A lie forged in this test's process may still arrive after
+    the genuine command of its seq (the test's threads jitter by milliseconds), and is then refused
+    as a replay: refused all the same, but not by the rule under test."""
+    assert sum(refused.values()) == sent and set(refused) <= {rule, "seq"} and refused.get(rule, 0) >= 3, refused
+
+
+def _delta(end: schema.State, before: schema.State) -> dict[str, int]:
+    """What was refused between two states, by rule, but as stale (see _run)."""
+    return {r: _refused(end, before, r) for r in end.refusals if r != "stale" and _refused(end, before, r)}
+
+
+def test_another_plan_under_the_same_id_is_refused_and_the_genuine_one_executes(stack, liar):
+    plan = _goal(stack)
+    wait_for(lambda: liar.plan is not None and liar.plan.plan_id == plan.plan_id, 5, "the liar to see the plan")
+    wps = list(plan.waypoints)
+    wps[-1] = msgspec.structs.replace(wps[-1], q=schema.pack(schema.unpack(wps[-1].q, 8) + 0.01))
+    forged = msgspec.structs.replace(plan, waypoints=wps)
+    before = stack.state
+    liar.put(stack.keys.plan, forged)
+    wait_for(lambda: _refused(stack.state, before, "plan-id-reused") == 1, 3, "the forged plan refused")
+    reply = stack.approve(plan.plan_id, schema.digest(schema.encode(forged)))
+    assert not reply.accepted and "is not the plan the bridge has" in reply.reason
+    end, _ = _run(stack, plan)
+    assert _delta(end, before) == {"plan-id-reused": 1, "approve-digest": 1}
+
+
+def test_a_plan_claiming_feasible_with_its_zmp_outside_the_circle_is_refused(stack, liar):
+    plan = _goal(stack)
+    wps = list(plan.waypoints)
+    for i in range(2, len(wps)):  # the genuine path without the supports that keep it balanced
+        wps[i] = msgspec.structs.replace(wps[i], gamma=schema.pack(np.zeros(4)), contact_forces=schema.pack(np.zeros((4, 3))))
+    forged = msgspec.structs.replace(plan, plan_id="liar-1", waypoints=wps)
+    assert forged.feasible
+    liar.put(stack.keys.plan, forged)
+    wait_for(lambda: stack.digests.get("liar-1"), 3, "the forged plan")
+    time.sleep(0.1)
+    before = stack.state
+    reply = stack.approve("liar-1")
+    assert not reply.accepted and "outside the safe circle r_s = 0.15" in reply.reason, reply.reason
+    time.sleep(0.2)
+    assert stack.state.mode == "IDLE" and _refused(stack.state, before, "zmp") == 1
+    np.testing.assert_array_equal(schema.unpack(stack.state.q, 8), schema.unpack(before.q, 8))
+
+
+@pytest.mark.parametrize("lie", ["2x", "5x", "sign-effort"])
+def test_forged_torques_are_refused_and_the_genuine_stream_goes_on(stack, liar, robot, lie):
+    plan = _goal(stack)
+
+    def lie_in(c: schema.Command) -> dict:
+        tau = schema.unpack(c.tau_ff, 8)
+        return {"tau_ff": schema.pack({"2x": 2 * tau, "5x": 5 * tau, "sign-effort": np.sign(tau) * robot.effort_limit}[lie])}
+
+    def forge():
+        for _ in range(5):
+            liar.command(lie_in)
+            time.sleep(0.05)
+
+    end, refused = _run(stack, plan, forge)
+    _stream_lies(refused, "tau")
+
+
+SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URDF's)
+MOTION_LIES = {
+    # (the lie, the rule that refuses it)
+    "phase jump": (lambda c: {"phase": min(c.phase + 1.0, 9.0)}, "phase"),
+    "1 rad in 5 ms": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 1.0 * SHOULDER)}, "path"),
+    # 7.5 rad/s or more, within the path's tolerance (0.015 of 0.02 rad) and the step limit (0.02 rad):
+    # only the speed tells
+    "too fast on the path": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 0.015 * SHOULDER)}, "velocity"),
+    "seq 2^62": (lambda c: {"seq": 2**62}, "seq"),
+}
+
+
+@pytest.mark.parametrize("lie", MOTION_LIES)
+def test_forged_motion_is_refused_and_the_genuine_stream_goes_on(stack, liar, lie):
+    plan = _goal(stack)
+    change, rule = MOTION_LIES[lie]
+
+    def forge():
+        for _ in range(5):
+            liar.command(change)
+            time.sleep(0.05)
+
+    end, refused = _run(stack, plan, forge)
+    _stream_lies(refused, rule)
+
+
+def test_malformed_commands_in_the_stream_are_refused_and_it_goes_on(stack, liar):
+    plan = _goal(stack)
+
+    def forge():
+        c = liar.command(lambda c: {"seq": 2**62})  # one lie to start, refused for its seq
+        for payload in (
+            b"\x00\xffnot msgpack",
+            b"",
+            schema.encode(msgspec.structs.replace(c, q_des=c.q_des[:-1])),  # 7.875 float64
+            schema.encode(msgspec.structs.replace(c, tau_ff=schema.pack(np.zeros(7)))),
+            schema.encode(msgspec.structs.replace(c, version=99)),
+            schema.encode(msgspec.structs.replace(c, plan_id="x" * 65)),
+            schema.encode(schema.Goal(goal_id=1, stamp_ns=0, target=schema.pack([0, 0]))),
+        ):
+            liar.put(stack.keys.cmd, payload)
+
+    end, refused = _run(stack, plan, forge)
+    assert refused == {"seq": 1, "decode": 7}, end.refusals
+
+
+def test_reset_during_execution_is_refused(stack, liar):
+    plan = _goal(stack)
+    before = stack.state
+
+    def reset():
+        liar.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="liar"))
+        wait_for(lambda: _refused(stack.state, before, "reset-moving") == 1, 2, "the reset refused")
+        assert stack.state.mode == "EXECUTING"
+
+    end, refused = _run(stack, plan, reset)
+    assert refused == {"reset-moving": 1}
+
+
+GARBAGE = [
+    b"",
+    b"\xc1",
+    b"\x93\x01\x02\x03",
+    msgspec.msgpack.encode({"version": schema.VERSION, "q": b"\x00" * 7}),  # an odd-length array
+    msgspec.msgpack.encode({"version": schema.VERSION, "who": "w" * (1 << 20)}),  # a 1 MiB string: over Zenoh's limit
+    msgspec.msgpack.encode({"version": schema.VERSION, "who": "w" * 2000}),  # over the schema's bound
+    msgspec.msgpack.encode({"version": "2", "seq": "one"}),  # wrong types
+    msgspec.msgpack.encode([1, 2.0, None, {"a": []}]),
+]
+
+
+def test_garbage_on_every_key_leaves_every_process_alive_and_the_recorder_writing(stack, liar):
+    plan = _goal(stack)
+    statuses = len(stack.statuses)
+
+    def flood():
+        for _ in range(3):
+            for key in ("goal", "plan", "approve", "approved", "reset", "cmd", "state", "status", "alive/bridge", "reach"):
+                for payload in GARBAGE:
+                    liar.put(f"{stack.prefix}/{key}", payload)
+            liar.session.get(stack.keys.approve, payload=GARBAGE[3], timeout=1.0)
+            time.sleep(0.1)
+
+    _run(stack, plan, flood)
+    for name in ("bridge", "planner", "recorder"):
+        assert stack.procs[name].poll() is None, stack.log(name)
+    recorder = [s for s in stack.statuses[statuses:] if s.process == "recorder"]
+    assert recorder and recorder[-1].state == "RECORDING" and recorder[-1].counters["written"] > 0
+    # the genuine processes' own state got through the flood, not the liar's
+    assert stack.state.mode == "IDLE"
+
+
+def test_a_recorder_on_a_full_disk_raises_an_alarm_and_the_motion_completes(tmp_path, world):
+    import subprocess
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True)
+    assert mounted.returncode == 0, f"the test needs root to mount a small tmpfs: {mounted.stderr.decode()}"
+    s = Stack(tmp_path, segment_time=0.5)
+    try:
+        s.start("recorder", ["record", "--prefix", s.prefix, "--connect", s.router, "--out", str(disk)])
+        wait_for(lambda: s.alive.get("recorder"), 30, "the recorder")
+        plan = s.goal(1, FAR)
+        alarm = lambda: next((x for x in s.statuses if x.process == "recorder" and x.state == "ALARM"), None)  # noqa: E731
+        end, _ = _run(s, plan)
+        status = wait_for(alarm, 10, "the recorder's alarm")
+        assert "No space left on device" in status.text and status.counters["errors"] > 0
+        assert end.mode == "IDLE" and s.procs["recorder"].poll() is None and s.procs["bridge"].poll() is None
+    finally:
+        s.close()
+        subprocess.run(["umount", "-l", str(disk)])
+
+
+def test_a_broken_robot_interface_latches_fault_and_the_bridge_lives(tmp_path):
+    s = Stack(tmp_path, segment_time=0.5, bridge_args=["--fail-after", "300"])
+    try:
+        plan = s.goal(1, FAR)
+        assert s.approve(plan.plan_id).accepted
+        held = s.wait_mode("FAULT", timeout=10)
+        assert "backend: command raised ConnectionError" in held.fault
+        time.sleep(0.5)
+        assert s.procs["bridge"].poll() is None and s.state.mode == "FAULT"
+        assert s.state.seq > held.seq  # it still publishes its state, from the last good measurement
+    finally:
+        s.close()
+
+
+def test_a_recorder_killed_mid_motion_is_restarted_and_the_motion_completes(tmp_path):
+    up = Stack(tmp_path, segment_time=0.5, up=())
+    try:
+        wait_for(lambda: up.alive.get("recorder"), 30, "up's recorder")
+        plan = up.goal(1, FAR)
+        first = up.pid("record")
+        assert up.approve(plan.plan_id).accepted
+        up.wait_mode("EXECUTING")
+        time.sleep(0.5)
+        os.kill(first, signal.SIGKILL)
+        end = up.wait_done(20)
+        assert end.mode == "IDLE" and end.fault == ""
+        np.testing.assert_allclose(schema.unpack(end.q, 8), schema.unpack(plan.waypoints[-1].q, 8), atol=1e-12)
+        wait_for(lambda: up.pid("record") not in (None, first), 10, "the recorder started again")
+        assert "recorder exited with code -9; starting it again" in up.log("up")
+        assert up.procs["up"].poll() is None and up.pid("bridge") is not None
+        wait_for(lambda: len(list((tmp_path / "recordings").glob("*.mcap"))) == 2, 30, "the new recorder's file")
+    finally:
+        up.close()
+
+
+@pytest.mark.parametrize("step_s", [-1.0, 1.0])
+def test_a_step_of_the_bridges_clock_neither_silences_nor_trips_the_watchdog(tmp_path, step_s):
+    from tests.system.stepclock import StepClock
+
+    clock = StepClock(tmp_path)
+    s = Stack(tmp_path, segment_time=0.5, watchdog_ms=None, bridge_env=clock.env)  # the product's 20 ms
+    arrivals: list[int] = []
+    sub = s.session.declare_subscriber(s.keys.cmd, lambda _: arrivals.append(time.monotonic_ns()))
+    try:
+        assert "bridge" in s.log("bridge") and s.pid("bridge")
+        plan = s.goal(1, FAR)
+        assert s.approve(plan.plan_id).accepted
+        s.wait_mode("EXECUTING")
+        time.sleep(0.5)
+        clock.step(step_s)  # mid-stream: a +1 s step used to fire the watchdog at once
+        time.sleep(0.5)
+        assert s.state.mode == "EXECUTING", s.state.fault
+        assert abs(s.state.stamp_ns - time.time_ns() - step_s * 1e9) < 0.2e9  # the bridge's clock did step
+        s.kill("planner", signal.SIGSTOP)  # the stream ends; only the watchdog can see it
+        held = s.wait_mode("HOLD", timeout=5)
+        seen = time.monotonic_ns()
+        gap = float(held.fault.split("no valid command for ")[1].split(" ms")[0])
+        # the bridge's own measure, on its monotonic clock (a −1 s step used to silence it for a second)
+        assert "watchdog" in held.fault and 20.0 <= gap <= 25.0, held.fault
+        assert (seen - arrivals[-1]) / 1e6 < 250  # and as the probe saw it: not a second late
+    finally:
+        s.procs["planner"].send_signal(signal.SIGCONT)
+        sub.undeclare()
+        s.close()
+        clock.close()
