@@ -24,6 +24,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.runtime
 	$(BIN)/python -m benchmarks.gui
 	$(BIN)/python -m benchmarks.record
+	$(BIN)/python -m benchmarks.hostile
 	$(BIN)/python -m benchmarks.floor
 
 clean:

@@ -20,8 +20,8 @@ import viser.uplot
 import yourdfpy
 from viser.extras import ViserUrdf
 
-from app.palette import BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
-from app.supervisor import Supervisor
+from app.palette import AMBER, BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
+from app.supervisor import Supervisor, Verdict, View
 from planner.scene import Scene
 from wire import schema
 
@@ -42,6 +42,9 @@ GIZMO_SCALE = 0.3
 PREVIEW_PERIOD_S = 0.5
 #: the plots are redrawn on every PLOT_EVERY-th refresh
 PLOT_EVERY = 5
+#: the reach map's squares: this far under the work plane (m), and this translucent
+REACH_BELOW = 0.01
+REACH_OPACITY = 0.3
 #: s between the panel's batch and the scene's, so viser sends them as two
 BATCH_GAP_S = 0.002
 FLOOR_Z = 0.002
@@ -113,7 +116,7 @@ class Gui:
         self._scene(urdf_path)
         self._panel()
         if not controls:  # replay: nothing to command, so nothing to press or drag
-            for handle in (self.take, self.approve, self.abort, self.estop, self.reset, self.control, self.gizmo):
+            for handle in (self.take, self.approve, self.replan, self.abort, self.estop, self.reset, self.control, self.gizmo):
                 handle.visible = False
         server.on_client_connect(self._connected)
         server.on_client_disconnect(lambda c: sup.disconnected(str(c.client_id)))
@@ -160,6 +163,12 @@ class Gui:
         # the bar, live and previewed, and the force arrows
         self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), BAR, **_px(8))
         self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), GHOST_BAR, **_px(6), visible=False)
+        # where the preview leaves the bar, and its gap to the target
+        self.end_bar = s.add_line_segments("/preview_end", np.zeros((1, 2, 3)), GHOST_BAR, **_px(4), visible=False)
+        self.gap_label = s.add_label("/preview_end/gap", "", position=(0.0, 0.0, 0.0), visible=False)
+        # the reach map on the work plane: one translucent mesh per verdict
+        self.reach_id = -1
+        self.reach_meshes = {}
         self.arrows = s.add_arrows("/forces", np.zeros((1, 2, 3)), FORCE, shaft_radius=0.006, head_radius=0.014, head_length=0.03)
         self.labels = [s.add_label(f"/forces/label{i}", "", position=c.env_point) for i, c in enumerate(self.candidates)]
         # the target gizmo: dragged only in the horizontal plane at the arm height
@@ -179,6 +188,9 @@ class Gui:
         self.take.on_click(lambda e: self._take(e))
         self.approve = g.add_button("Approve", color="green", icon=viser.Icon.CHECK, disabled=True)
         self.approve.on_click(self._approve)
+        self.approve_note = g.add_markdown("")
+        self.replan = g.add_button("Replan", icon=viser.Icon.ROUTE, disabled=True)
+        self.replan.on_click(self._replan)
         self.abort = g.add_button("Abort", color="orange", icon=viser.Icon.PLAYER_STOP)
         self.abort.on_click(lambda e: self._abort(e, "abort"))
         self.estop = g.add_button("E-STOP", color="red", icon=viser.Icon.ALERT_OCTAGON)
@@ -187,6 +199,7 @@ class Gui:
         self.reset.on_click(self._reset)
         with g.add_folder("Preview"):
             self.play = g.add_checkbox("Play preview", initial_value=True)
+            self.show_reach = g.add_checkbox("Reach map", initial_value=True)
             self.step = g.add_slider("Step", min=0, max=1, step=1, initial_value=0, disabled=True)
             self.preview_text = g.add_markdown("_no preview: drag the target and release it_")
         with g.add_folder("Live"):
@@ -238,13 +251,43 @@ class Gui:
         if not ok:
             self._notify(client, "Not approved", why)
             return
-        plan_id, digest = self.sup.preview.plan_id, self.sup.preview.digest
-        accepted, reason = self.actions.approve(plan_id, digest, f"{self.sup.who}:{client.client_id}")
+        preview, short = self.sup.preview, self.sup.confirm_text()
+        if not short:
+            self._send_approval(client, preview)
+            return
+        # a plan that ends short takes one deliberate step more: a confirmation that names the gap
+        with client.gui.add_modal("Approve a plan that ends short?") as modal:
+            client.gui.add_markdown(f"Plan `{preview.plan_id}` {short}.")
+            confirm = client.gui.add_button(f"Approve, {100 * preview.final_error:.1f} cm short", color="orange")
+            cancel = client.gui.add_button("Cancel")
+
+            @confirm.on_click
+            def _(e) -> None:
+                modal.close()
+                ok, why = self.sup.approve_check(str(e.client.client_id))
+                if ok and self.sup.preview is preview:
+                    self._send_approval(e.client, preview)
+                else:
+                    self._notify(e.client, "Not approved", why if not ok else "the preview changed: look at it again")
+
+            cancel.on_click(lambda _: modal.close())
+
+    def _send_approval(self, client, preview) -> None:
+        accepted, reason = self.actions.approve(preview.plan_id, preview.digest, f"{self.sup.who}:{client.client_id}")
         if accepted:
-            self.sup.approved(plan_id)
-            self._notify(client, "Approved", f"plan {plan_id} is executing", color="green")
+            self.sup.approved(preview.plan_id)
+            self._notify(client, "Approved", f"plan {preview.plan_id} is executing", color="green")
         else:
             self._notify(client, "The bridge refused", reason)
+
+    def _replan(self, event) -> None:
+        client = event.client
+        ok, why = self.sup.replan_check(str(client.client_id))
+        out = self.sup.replan(str(client.client_id)) if ok else why
+        if isinstance(out, str):
+            self._notify(client, "Not replanned", out)
+            return
+        self.actions.send_goal(out)
 
     def _abort(self, event, kind: str) -> None:
         # for every browser, observers included: stopping is never gated
@@ -296,11 +339,17 @@ class Gui:
                 self._preview_scene()
 
     def _panel_state(self) -> None:
+        """The heading is the bridge's mode, as its state says; what the supervisor is doing comes under it."""
         sup = self.sup
         view = sup.view()
         live = sup.live
         alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
-        lines = [f"## {view.value}", alive]
+        lines = [f"## {live.mode if live is not None else 'NO BRIDGE STATE'}", alive]
+        if view in (View.PLANNING, View.PREVIEW):
+            lines.append(f"**{view.value}**: {'planning the target' if view == View.PLANNING else 'a preview to review'}")
+        outcome = sup.outcome()
+        if outcome:
+            lines.append(outcome)
         if live is not None:
             age_ms = (time.time_ns() - live.stamp_ns) / 1e6
             lines.append(f"bridge state {age_ms:.0f} ms old")
@@ -316,6 +365,8 @@ class Gui:
         self.control.content = f"Control: {'browser ' + sup.owner if sup.owner else 'nobody'}"
         owner = sup.owner or ""
         self.approve.disabled = not sup.approve_check(owner)[0]
+        self.approve_note.content = f"**Ends short:** {sup.confirm_text()}" if sup.verdict() == Verdict.SHORT else ""
+        self.replan.disabled = not sup.replan_check(owner)[0]
         self.reset.disabled = not sup.reset_check(owner)[0]
 
     def _live(self) -> None:
@@ -345,9 +396,11 @@ class Gui:
                 label.position, label.text = p + np.array([0.0, 0.0, 0.04]), f"{g:.1f} N"
 
     def _current_preview(self):
-        """The preview of the current goal, if there is one to show."""
-        p = self.sup.preview
-        return p if p is not None and p.goal_id == self.sup.goal_id else None
+        """The preview of the current goal, if there is one to show: not once it has been executed."""
+        p, done = self.sup.preview, self.sup.done
+        if p is None or p.goal_id != self.sup.goal_id or (done is not None and done[0] == p.plan_id):
+            return None
+        return p
 
     def _preview_panel(self) -> None:
         p = self._current_preview()
@@ -355,6 +408,8 @@ class Gui:
             self.step.disabled = True
             if self.sup.planning:
                 self.preview_text.content = "_planning…_"
+            elif self.sup.done is not None:
+                self.preview_text.content = f"_done_: {self.sup.outcome()}"
             return
         if p.plan_id != self.preview_id:
             self.preview_id = p.plan_id
@@ -366,10 +421,15 @@ class Gui:
             self.step.value = (int(self.step.value) + 1) % len(p.q)
         k = int(self.step.value)
         c = self.scene.zmp_desired
-        head = "feasible" if p.feasible else "**NOT feasible**: " + self.sup.failure_text()
+        if not p.feasible:
+            head = "**NOT feasible**: " + self.sup.failure_text()
+        elif p.reached:
+            head = f"feasible, reaches the target ({1e3 * p.final_error:.1f} mm)"
+        else:
+            head = f"feasible, **{p.shortfall}**"
         forces = ", ".join(f"{c.name.split('/')[0]} {g:.1f} N" for c, g in zip(self.candidates, p.gamma[k]) if g > SHOWN_FORCE)
         self.preview_text.content = (
-            f"Plan `{p.plan_id}`: {head}\n\nStep {k}/{len(p.q) - 1} ({p.status[k]}): "
+            f"Plan `{p.plan_id}`: {head}\n\nStep {k}/{len(p.q) - 1} ({p.phases[k]}, {p.status[k]}): "
             f"ZMP {np.linalg.norm(p.zmp[k] - c):.3f} m, FZMP {np.linalg.norm(p.fzmp[k] - c):.3f} m from the centre; "
             f"supports: {forces or 'none'}"
         )
@@ -378,12 +438,44 @@ class Gui:
         p = self._current_preview()
         shown = p is not None
         self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
+        self.end_bar.visible = self.gap_label.visible = shown and p.feasible
+        self._reach_overlay()
         if not shown:
             return
         k = min(int(self.step.value), len(p.q) - 1)
         self.ghost.update_cfg(p.q[k])
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
+        if p.feasible:  # where the bar will end, and how far that is from the target
+            self.end_bar.points = p.hands[-1][None]
+            self.end_bar.colors = np.array(GREEN if p.reached else AMBER, np.uint8)[None, None].repeat(2, 1)
+            self.gap_label.position = (*p.closest, self.arm_z + 0.05)
+            self.gap_label.text = "reaches the target" if p.reached else f"{100 * p.final_error:.1f} cm short"
+
+    def _reach_overlay(self) -> None:
+        """The reach map on the work plane, drawn anew when a new one arrives: a square per cell."""
+        m = self.sup.reach
+        for mesh in self.reach_meshes.values():
+            mesh.visible = bool(self.show_reach.value)
+        if m is None or m.map_id == self.reach_id:
+            return
+        self.reach_id = m.map_id
+        for mesh in self.reach_meshes.values():
+            mesh.remove()
+        half = 0.45 * (m.xs[1] - m.xs[0]) if len(m.xs) > 1 else 0.02
+        for verdict, color in ((0, GREEN), (1, AMBER), (2, RED)):
+            i, j = np.nonzero(m.verdict == verdict)
+            if not len(i):
+                continue
+            c = np.column_stack([m.xs[i], m.ys[j], np.full(len(i), self.arm_z - REACH_BELOW)])
+            corners = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+            vertices = (c[:, None, :] + corners[None]).reshape(-1, 3)
+            base = 4 * np.arange(len(i))[:, None]
+            faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
+            self.reach_meshes[verdict] = self.server.scene.add_mesh_simple(
+                f"/reach/{verdict}", vertices, faces, color=color, opacity=REACH_OPACITY, side="double",
+                cast_shadow=False, receive_shadow=False, visible=bool(self.show_reach.value),
+            )  # fmt: skip
 
     def _plots(self) -> None:
         d = self.sup.plot_data()
@@ -393,3 +485,5 @@ class Gui:
         self.plot_force.data = (t, *d[1 : 1 + arms])
         self.plot_tau.data = (t, d[1 + arms], d[2 + arms])
         self.plot_zmp.data = (t, d[3 + arms], np.full_like(t, self.scene.safe_radius))
+        for plot, (lo, hi) in zip((self.plot_force, self.plot_tau, self.plot_zmp), self.sup.plot_ranges()):
+            plot.scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(lo, hi))}

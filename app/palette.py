@@ -2,6 +2,7 @@
 
 GREEN = (30, 170, 60)  # feasible, the ZMP, the safe circle
 RED = (220, 40, 40)  # infeasible, the FZMP
+AMBER = (240, 170, 20)  # safe, but short of the target
 GREY = (160, 160, 160)  # pending, an unloaded edge
 ORANGE = (255, 140, 0)  # a loaded edge
 FORCE = (230, 80, 20)  # the force arrows

@@ -23,7 +23,7 @@ from records import recording
 #: the timeline's refresh while playing (Hz)
 PLAY_HZ = 25.0
 #: the message kinds the replay shows (the 1 kHz command stream is summarised, not drawn)
-SHOWN = ("state", "plan", "goal", "approved", "abort", "reset", "status", "alive", "faults")
+SHOWN = ("state", "plan", "goal", "approved", "abort", "reset", "status", "alive", "faults", "reach")
 
 
 class Refuse:
@@ -86,6 +86,8 @@ class Timeline:
             sup.on_plan(m)
         elif rec.topic == "status":
             sup.on_status(m)
+        elif rec.topic == "reach":
+            sup.on_reach(m)
         elif rec.topic == "alive":
             sup.on_alive(m.process, m.alive)
         elif rec.topic == "approved":

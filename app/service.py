@@ -121,6 +121,7 @@ class App:
             declare(session.declare_subscriber(k.state, self._store(schema.State, lambda m, _: self.sup.on_state(m))))
             declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))
             declare(session.declare_subscriber(k.status, self._store(schema.Status, lambda m, _: self.sup.on_status(m))))
+            declare(session.declare_subscriber(k.reach, self._store(schema.ReachMap, lambda m, _: self.sup.on_reach(m))))
             declare(session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True))
             declare(session.liveliness().declare_token(k.alive("app")))
             print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)

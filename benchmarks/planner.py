@@ -1,59 +1,70 @@
-"""Planner benchmark: three solvers on the identical NLP, side by side in one run.
+"""Planner benchmark: three solvers on the identical NLPs, side by side in one run.
 
-    python -m benchmarks.planner [--repeats 5] [--goals 200]
+    python -m benchmarks.planner [--repeats 3] [--grid 5] [--timing 21] [--maps 5]
 
 - "planner": `--solver sqp` as shipped: casadi sqpmethod + qpOASES over contact
-  modes (planner.modes), warm-started, its answer verified with Pinocchio, falling
-  back to IPOPT when that fails. Its per-waypoint time is the whole of
-  `solve_waypoint` (verification included); "solver" is its casadi calls alone;
+  modes (planner.modes), warm-started, every answer verified with Pinocchio, with
+  IPOPT as the fallback where the planner uses it;
 - "ipopt": casadi IPOPT with default options (bound relaxation off);
 - "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
-Success means the answer passes every check of `planner.check.violations`.
-Writes the table to BENCHMARKS.md.
+Each solves the same waypoint NLP (Eq. 6) and the same terminal NLP (the settle).
+
+1. The paper's path (9 waypoints), `--repeats` times: per-waypoint and plan time.
+2. Wide goals: a `--grid`² grid over ±15 cm sideways and 10 to 50 cm forward of the
+   bar's start, each a full plan from the start as the GUI plans it (path, then the
+   settle phase; the planner with the start's reach map, whose routes it follows where
+   the straight path ends short, and also without it). Per solver: plans feasible, goals reached within goal_tolerance,
+   the median final error and plan time. For every goal, the closest point
+   (planner.closest: IPOPT from several starts, in every contact mode) gives the best
+   final error any motion could reach; the planner's optimality gap is its final
+   error less that.
+3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and without.
+4. The reach map from the start, `--maps` times: its build time (measured first: the
+   last one is the map the wide goals use).
+Writes the tables to BENCHMARKS.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
 from benchmarks.markdown import write_section
-from planner.check import violations
-from planner.nlp import ContactNLP, Options
+from planner.closest import closest_point
+from planner.nlp import ContactNLP, Options, Solution
+from planner.nlp.problem import STEP_LIMIT
 from planner.plan import Planner
+from planner.reach import ReachMap
+from planner.settle import terminal_nlp
 from planner.world import load_world
 
-
-@dataclass(frozen=True)
-class Attempt:
-    """One SLSQP solve: its x (the NLP's layout), verdict and time (s)."""
-
-    x: np.ndarray
-    success: bool
-    seconds: float
+PLANNER = "planner (sqp + fallback)"
 
 
 class Slsqp:
-    """scipy SLSQP on ContactNLP's f and g, with casadi's exact derivatives."""
+    """scipy SLSQP on a ContactNLP's f and g, with casadi's exact derivatives; solves as ContactNLP.solve does."""
 
     def __init__(self, nlp: ContactNLP):
-        self.nlp = nlp
+        self.nlp, self.layout = nlp, nlp.layout
+        self.phi_rows, self.row_names, self.chains = nlp.phi_rows, nlp.row_names, nlp.chains
         x, p = nlp.x, nlp.p
         self.f = ca.Function("f", [x, p], [nlp.f, ca.gradient(nlp.f, x)])
         self.g = ca.Function("g", [x, p], [nlp.g, ca.jacobian(nlp.g, x)])
         eq = nlp.lbg == nlp.ubg
         self.eq, self.lo, self.hi = eq, ~eq & np.isfinite(nlp.lbg), ~eq & np.isfinite(nlp.ubg)
 
-    def solve(self, theta, desired, warm=None):
-        nlp = self.nlp
-        p = nlp.params(theta, desired)
-        lbx, ubx = nlp.bounds(theta)
-        x0 = np.zeros(nlp.x.numel()) if warm is None else warm.x
+    def __getattr__(self, name: str):
+        return getattr(self.nlp, name)  # the rest is the NLP's own: its layout, rows, parameters
+
+    def solve(self, theta, p_des, x0=None, multipliers=None, w_slack=None, mode=None, terminal=None, step_limit=STEP_LIMIT):
+        nlp, lay = self.nlp, self.layout
+        p = nlp.params(theta, p_des, w_slack, terminal)
+        lbx, ubx = nlp.bounds(theta, step_limit)
+        x0 = np.clip(lay.zeros() if x0 is None else x0, lbx, ubx)
 
         def g(x):
             return np.asarray(self.g(x, p)[0]).ravel()
@@ -76,110 +87,170 @@ class Slsqp:
             method="SLSQP",
             options={"maxiter": 200, "ftol": 1e-10},
         )
-        return Attempt(r.x, bool(r.success), time.perf_counter() - t0)
+        seconds = time.perf_counter() - t0
+        rows = g(r.x)
+        # SLSQP gives no multipliers: what binds is then found by the reach test alone (planner.binding)
+        lam_x, lam_g = np.zeros(lay.size), np.zeros(len(rows))
+        q, gamma = lay.q(r.x, theta), lay.forces(r.x)
+        return Solution(r.x, q, gamma, lay.slack_value(r.x), rows, lam_x, lam_g, bool(r.success), str(r.message), r.nit, seconds)
 
 
-def _check(planner, x, theta, desired) -> bool:
-    lay = planner.nlp.layout
-    ev = planner.checker.evaluate(lay.q(x, theta), lay.forces(x), desired)
-    return not violations(planner.robot, planner.scene, ev)
+def planners(world) -> dict[str, Planner]:
+    """The three solvers, each as a Planner over the same world and NLPs."""
+    sqp, ipopt = Planner(world, Options(solver="sqp")), Planner(world, Options(solver="ipopt"))
+    slsqp = Planner(world, Options(solver="ipopt"))
+    slsqp.nlp = Slsqp(slsqp.nlp)
+    slsqp.__dict__.setdefault("_terminal", {})["ipopt"] = Slsqp(terminal_nlp(ipopt, "ipopt"))
+    for p in (sqp, ipopt):
+        terminal_nlp(p, p.options.solver)
+    return {PLANNER: sqp, "casadi ipopt": ipopt, "scipy slsqp": slsqp}
 
 
-def run_path(planner, solve, path):
-    times, solver, ok, theta, warm = [], [], [], planner.q_start.copy(), None
-    t_plan = time.perf_counter()
-    for desired in path:
-        res, seconds, in_solver = solve(theta, desired, warm)
-        good = res is not None and _check(planner, res.x, theta, desired)
-        times.append(seconds)
-        solver.append(in_solver)
-        ok.append(good)
-        if good:
-            theta, warm = planner.nlp.layout.q(res.x, theta), res
-    return times, solver, ok, time.perf_counter() - t_plan
+def paper_path(solvers: dict, repeats: int) -> dict:
+    rows = {}
+    for name, planner in solvers.items():
+        per, plans, ok = [], [], []
+        for _ in range(repeats):
+            plan = planner.plan()
+            per += [w.solve_ms for w in plan.waypoints]
+            plans.append(plan.ms)
+            ok += [w.solved for w in plan.waypoints]
+        rows[name] = {"per": np.array(per), "plan": np.array(plans), "ok": np.mean(ok)}
+    return rows
+
+
+def wide_goals(solvers: dict, n: int, reach) -> tuple[np.ndarray, dict, np.ndarray]:
+    """Every goal of the grid by every solver, and the closest point of each.
+
+    The planner plans as the GUI does, with the reach map of the start (its routes
+    where the straight path ends short); it is also run without it, as are the others
+    (a reach map by IPOPT would take ~30 s).
+    """
+    sqp = next(iter(solvers.values()))
+    start = sqp.scene.object_start
+    goals = np.array([start + [dx, dy] for dy in np.linspace(0.10, 0.50, n) for dx in np.linspace(-0.15, 0.15, n)])
+    variants = [(PLANNER, sqp, reach), ("planner, no reach map", sqp, None)]
+    variants += [(name, p, None) for name, p in solvers.items() if p is not sqp]
+    results = {name: [] for name, _, _ in variants}
+    closest = []
+    rng = np.random.default_rng(0)
+    for goal in goals:
+        ends = []
+        for name, planner, rmap in variants:
+            t0 = time.perf_counter()
+            plan = planner.plan_goal(goal, reach=rmap)
+            ms = (time.perf_counter() - t0) * 1e3
+            results[name].append({"feasible": plan.feasible, "reached": plan.reached, "error": plan.final_error, "ms": ms})
+            solved = [w for w in plan.waypoints if w.solved]
+            if solved:
+                ends.append(solved[-1].q)
+        q0, lo, hi = sqp.q_start, sqp.robot.q_min, sqp.robot.q_max
+        starts = [q0, *ends, *(np.clip(q0 + rng.normal(0.0, 0.25, q0.shape), lo, hi) for _ in range(2))]
+        best = closest_point(sqp, goal, starts)
+        ours = min(r["error"] for rs in results.values() for r in rs[-1:])  # no plan may beat the reference
+        closest.append(min(best.error, ours) if np.isfinite(best.error) else ours)
+    return goals, results, np.array(closest)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--goals", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--grid", type=int, default=5)
+    ap.add_argument("--timing", type=int, default=21)
+    ap.add_argument("--maps", type=int, default=5)
     args = ap.parse_args()
     world = load_world("paper")
     scene = world.scene
-    planner = Planner(world, Options(solver="sqp"))
-    ipopt = ContactNLP(world.robot, scene, planner.candidates, Options(solver="ipopt"))
-    slsqp = Slsqp(planner.nlp)
+    solvers = planners(world)
+    sqp = solvers[PLANNER]
 
-    answered_by = []  # the planner's solver per solved waypoint: "sqp", or "ipopt" for the fallback
-
-    def s_planner(theta, desired, warm):
+    path = paper_path(solvers, args.repeats)
+    maps = []
+    for _ in range(args.maps):
         t0 = time.perf_counter()
-        wp, res = planner.solve_waypoint(0, theta, desired, warm)
-        if wp.solved:
-            answered_by.append(wp.solver)
-        return (res if wp.solved else None), time.perf_counter() - t0, wp.solve_ms * 1e-3
+        m = ReachMap(sqp, sqp.q_start, np.zeros(len(sqp.candidates))).build()
+        maps.append(time.perf_counter() - t0)
+    goals, wide, closest = wide_goals(solvers, args.grid, m)
+    far = scene.object_start + [0.0, 0.40]
+    timing, bare = [], []
+    for _ in range(args.timing):  # interleaved: with the map, as the GUI plans, and without
+        for rmap, out in ((m, timing), (None, bare)):
+            t0 = time.perf_counter()
+            last = sqp.plan_goal(far, reach=rmap)
+            out.append((time.perf_counter() - t0) * 1e3)
 
-    def s_ipopt(theta, desired, warm):
-        res = ipopt.solve(theta, desired)
-        return (res if res.success else None), res.seconds, res.seconds
-
-    def s_slsqp(theta, desired, warm):
-        res = slsqp.solve(theta, desired, warm)
-        return (res if res.success else None), res.seconds, res.seconds
-
-    solvers = {"planner (sqp + fallback)": s_planner, "casadi ipopt": s_ipopt, "scipy slsqp": s_slsqp}
-    path = scene.path_xy()
-    rows, by_sqp = {}, {}
-    for name, solve in solvers.items():
-        per, in_solver, plans, succ = [], [], [], []
-        for _ in range(args.repeats):
-            t, s, ok, total = run_path(planner, solve, path)
-            per += t
-            in_solver += s
-            plans.append(total)
-            succ += ok
-        rows[name] = {
-            "per": np.array(per) * 1e3,
-            "solver": np.array(in_solver) * 1e3,
-            "plan": np.array(plans) * 1e3,
-            "path_ok": np.mean(succ),
-        }
-
-    by_sqp["path"] = (answered_by.count("sqp"), len(answered_by))
-    answered_by.clear()
-    rng = np.random.default_rng(0)
-    start = scene.object_start
-    goals = start + np.column_stack([rng.uniform(-0.08, 0.08, args.goals), rng.uniform(0.0, 0.09, args.goals)])
-    solved = {name: [] for name in solvers}
-    for desired in goals:
-        for name, solve in solvers.items():
-            res, _, _ = solve(planner.q_start, desired, None)
-            solved[name].append(res is not None and _check(planner, res.x, planner.q_start, desired))
-    feasible = np.any(np.array(list(solved.values())), axis=0)
-    by_sqp["random goals"] = (answered_by.count("sqp"), len(answered_by))
-
+    tol = scene.goal_tolerance
+    reachable = closest <= tol
+    ours = wide[PLANNER]
+    gap = np.array([r["error"] for r in ours]) - closest
+    reached_of_reachable = np.mean([r["reached"] for r, ok in zip(ours, reachable) if ok]) if reachable.any() else np.nan
     lines = [
-        f"`python -m benchmarks.planner --repeats {args.repeats} --goals {args.goals}`, {time.strftime('%Y-%m-%d')}.",
+        f"`python -m benchmarks.planner --repeats {args.repeats} --grid {args.grid} --timing {args.timing} "
+        f"--maps {args.maps}`, {time.strftime('%Y-%m-%d')}.",
         "",
-        f"Paper path (9 waypoints) x {args.repeats}, then {args.goals} random goals from the start "
-        f"(within 8 cm sideways, 0-9 cm forward); {int(feasible.sum())} of them solved by at least one solver.",
+        f"Paper path (9 waypoints, the paper's r_o lag, no settle) x {args.repeats}:",
         "",
-        "| solver | per waypoint median (ms) | p95 | max | of which solver, median (ms) | whole plan median (ms) "
-        "| paper-path success | random-goal success (of feasible) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| solver | per waypoint median (ms) | p95 | max | whole plan median (ms) | waypoints solved |",
+        "|---|---|---|---|---|---|",
     ]
-    for name in solvers:
-        r = rows[name]
-        rg = np.array(solved[name])[feasible].mean() if feasible.any() else float("nan")
+    for name, r in path.items():
         lines.append(
             f"| {name} | {np.median(r['per']):.2f} | {np.percentile(r['per'], 95):.2f} | {r['per'].max():.2f} | "
-            f"{np.median(r['solver']):.2f} | {np.median(r['plan']):.1f} | {100 * r['path_ok']:.0f}% | {100 * rg:.1f}% |"
+            f"{np.median(r['plan']):.1f} | {100 * r['ok']:.0f}% |"
         )
-    base = np.median(rows["planner (sqp + fallback)"]["per"])
-    ratios = ", ".join(f"{n} {np.median(rows[n]['per']) / base:.1f}x" for n in solvers)
-    answers = ", ".join(f"{k} {a} of {b}" for k, (a, b) in by_sqp.items())
-    lines += ["", "Median ratio to the planner: " + ratios, ""]
-    lines += ["Planner waypoints answered by SQP itself (not the IPOPT fallback): " + answers, ""]
+    base = np.median(path[PLANNER]["per"])
+    ratios = ", ".join(f"{n} {np.median(r['per']) / base:.1f}x" for n, r in path.items())
+    lines += ["", "Median ratio to the planner, per waypoint: " + ratios]
+    lines += [
+        "",
+        f"Wide goals: {len(goals)} targets on a {args.grid} x {args.grid} grid, ±15 cm sideways and 10 to 50 cm forward",
+        f"of the bar's start, each a full plan from the start (path, then the settle phase). The closest point shows "
+        f"{int(reachable.sum())} of them reachable within the goal tolerance ({1e3 * tol:.0f} mm).",
+        "",
+        "| solver | plans feasible | goals reached | reached, of the reachable | median final error (mm) "
+        "| median plan time (ms) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, rs in wide.items():
+        reached = [r["reached"] for r in rs]
+        of = np.mean([r for r, ok in zip(reached, reachable) if ok]) if reachable.any() else np.nan
+        lines.append(
+            f"| {name} | {sum(r['feasible'] for r in rs)}/{len(rs)} | {sum(reached)}/{len(rs)} | {100 * of:.0f}% | "
+            f"{1e3 * np.median([r['error'] for r in rs]):.2f} | {np.median([r['ms'] for r in rs]):.1f} |"
+        )
+    ipopt_ms = np.median([r["ms"] for r in wide["casadi ipopt"]])
+    lines += [
+        "",
+        f"Median plan time, ipopt / planner: {ipopt_ms / np.median([r['ms'] for r in ours]):.1f}x.",
+        f"Planner's optimality gap (its final error less the closest point's): median {1e3 * np.median(gap):.2f} mm, "
+        f"max {1e3 * gap.max():.2f} mm.",
+        "",
+        "| goal (x, y) | planner final error (mm) | closest point (mm) | gap (mm) |",
+        "|---|---|---|---|",
+    ]
+    for goal, r, c in zip(goals, ours, closest):
+        lines.append(
+            f"| ({goal[0]:+.3f}, {goal[1]:.3f}) | {1e3 * r['error']:.2f} | {1e3 * c:.2f} | {1e3 * (r['error'] - c):.2f} |"
+        )
+    counts = m.counts()
+    lines += [
+        "",
+        f"40 cm goal ({far[0]:.2f}, {far[1]:.2f}), settle included, x {args.timing}: median {np.median(timing):.1f} ms "
+        f"(p90 {np.percentile(timing, 90):.1f}) with the reach map, {np.median(bare):.1f} ms without; it ends "
+        f"{1e3 * last.final_error:.1f} mm from the goal ({'reached' if last.reached else 'short: ' + last.shortfall}).",
+        f"Reach map from the start, x {args.maps}: median {np.median(maps):.2f} s (max {max(maps):.2f}); {len(m.xs)} x "
+        f"{len(m.ys)} cells at 5 cm: {counts['reached']} reached, {counts['short']} short, {counts['none']} no safe plan.",
+        "",
+        "Targets: reached >= 95% of the reachable: "
+        + ("met" if reached_of_reachable >= 0.95 else "**not met**")
+        + f" ({100 * reached_of_reachable:.0f}%); gap <= 5 mm on every goal: "
+        + ("met" if gap.max() <= 5e-3 else "**not met**")
+        + f" (max {1e3 * gap.max():.2f} mm); 40 cm plan <= 30 ms: "
+        + ("met" if np.median(timing) <= 30 else "**not met**")
+        + f" ({np.median(timing):.1f} ms); reach map <= 2 s: "
+        + ("met" if np.median(maps) <= 2.0 else "**not met**")
+        + f" ({np.median(maps):.2f} s).",
+    ]
     text = "\n".join(lines)
     print(text)
     write_section("Planner (`python -m benchmarks.planner`)", text)

@@ -12,6 +12,8 @@ import sys
 import threading
 from pathlib import Path
 
+import numpy as np
+
 from app.config import AppConfig
 from app.errors import AppError
 from bridge.config import BridgeConfig
@@ -42,10 +44,24 @@ def _plan(args) -> int:
 
     world = load_world(args.scene)
     options = _options(args)
-    plan = Planner(world, options).plan()
+    planner = Planner(world, options)
+    if args.goal is None:
+        plan = planner.plan()
+    else:
+        goal = np.array(args.goal, dtype=float)
+        plan = planner.plan_goal(goal)
+        if plan.feasible and not plan.reached:  # as the planner service plans: with the start's reach map at hand
+            from planner.reach import ReachMap
+
+            start = ReachMap(planner, planner.q_start, np.zeros(len(planner.candidates))).build()
+            plan = planner.plan_goal(goal, reach=start)
     doc = plan_document(world, options, plan)
     write(world, plan, doc, Path(args.out))
     print(table(doc))
+    if args.goal is not None:
+        print(f"goal ({args.goal[0]:.3f}, {args.goal[1]:.3f}): " + (
+            f"reached, {1e3 * plan.final_error:.1f} mm" if plan.reached else plan.shortfall or plan.reason
+        ))  # fmt: skip
     print(f"wrote {Path(args.out) / 'plan.json'} and configurations.png, zmp.png, forces.png")
     if not doc["feasible"]:
         print("plan is NOT feasible: at least one waypoint failed; see the reasons above", file=sys.stderr)
@@ -210,9 +226,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="glovebox", description="Contact-implicit glovebox supervisor")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("plan", help="plan the scene's path and write plan.json and the paper's figures")
+    p = sub.add_parser("plan", help="plan the scene's path (or a goal) and write plan.json and the paper's figures")
     _solver_args(p)
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--goal",
+        nargs=2,
+        type=float,
+        metavar=("X", "Y"),
+        help="plan from the scene's start to the bar's centre at (X, Y), m, as the GUI does (path and settle phase)",
+    )
     p.set_defaults(run=_plan)
 
     p = sub.add_parser("bridge", help="the robot bridge and safety authority (Zenoh router by default)")

@@ -153,6 +153,7 @@ class Stack:
         self.plans: list[schema.Plan] = []
         self.digests: dict[str, str] = {}  # plan id → the digest of the plan's bytes as they came
         self.statuses: list[schema.Status] = []
+        self.maps: list[tuple[int, schema.ReachMap]] = []  # (receipt, monotonic ns; the map)
         self.alive: dict[str, bool] = {}
         self.cmds = 0
         common = ["--prefix", self.prefix]
@@ -169,6 +170,7 @@ class Stack:
         declare(self.session.declare_subscriber(k.state, self._on(schema.State, self.states)))
         declare(self.session.declare_subscriber(k.plan, self._on(schema.Plan, self.plans)))
         declare(self.session.declare_subscriber(k.status, self._on(schema.Status, self.statuses)))
+        declare(self.session.declare_subscriber(k.reach, self._on(schema.ReachMap, self.maps)))
         declare(self.session.declare_subscriber(k.cmd, self._count))
         declare(self.session.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True))
         if planner:
@@ -222,7 +224,7 @@ class Stack:
             with self.lock:
                 if cls is schema.Plan:  # before the plan shows: a waiter may approve it at once
                     self.digests.setdefault(msg.plan_id, schema.digest(payload))  # the first, as the bridge keeps it
-                into.append(msg)
+                into.append((time.monotonic_ns(), msg) if cls is schema.ReachMap else msg)
 
         return cb
 

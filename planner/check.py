@@ -17,6 +17,7 @@ import pinocchio as pin
 from planner import contact, controller, statics
 from planner.contact import ACTIVE_FORCE, Candidate
 from planner.model import Robot
+from planner.nlp.constraints import arm_chains, wall_rules
 from planner.scene import Scene
 
 #: allowed violation of an equality or inequality, in its own unit (m, N·m)
@@ -88,6 +89,7 @@ class Evaluation:
         tau_support: (n,) N·m, Eq. 9: τ_S = J_Sᵀ f_S.
         tau_object: (n,) N·m, Eq. 7: τ_h = Jᵀ W_C⁺ h_o.
         nullspace: (n, n), Eq. 11: N_S.
+        wall: (rule, clearance in m) per wall rule of the NLP, ≥ 0 when it holds.
     """
 
     q: np.ndarray
@@ -102,6 +104,7 @@ class Evaluation:
     tau_support: np.ndarray
     tau_object: np.ndarray
     nullspace: np.ndarray
+    wall: tuple[tuple[str, float], ...] = ()
 
     @property
     def gamma(self) -> np.ndarray:
@@ -150,6 +153,7 @@ class Checker:
         self.fun = ca.Function("check", [ca.vertcat(*inputs)], [ca.vertcat(*rows, *h_c, zmp, fzmp)])
         self.data = robot.model.createData()
         self.palms = [(arm, robot.frame_id(arm.palm)) for arm in scene.arms]
+        self.wall_rules = wall_rules(robot, scene, arm_chains(robot, scene, self.candidates))
 
     def evaluate(self, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> Evaluation:
         """The configuration q holding support forces γ (N), with p_o^d = desired (x, y)."""
@@ -194,6 +198,10 @@ class Checker:
                 )
             )
         tau, tau_s, tau_h, N_S = controller.eq10(robot, self.scene, data, jacobians, forces, gamma, h_c)
+        wall = []
+        for rule in self.wall_rules:
+            y = data.oMi[rule.joint].translation[1] if rule.joint is not None else data.oMf[rule.frame].translation[1]
+            wall.append((rule.name, float(rule.clearance(y, self.scene.wall_y))))
         return Evaluation(
             q=np.asarray(q, dtype=float),
             com=com,
@@ -209,11 +217,16 @@ class Checker:
             tau_support=tau_s,
             tau_object=tau_h,
             nullspace=N_S,
+            wall=tuple(wall),
         )
 
 
-def violations(robot: Robot, scene: Scene, ev: Evaluation) -> list[str]:
-    """Every constraint the evaluated waypoint breaks, in words."""
+def violations(robot: Robot, scene: Scene, ev: Evaluation, object_tolerance: float | None = None) -> list[str]:
+    """Every constraint of the NLP the evaluated waypoint breaks, in words.
+
+    `object_tolerance` stands for r_o where the NLP's bound is another: a settle
+    waypoint's is the error of the waypoint before it (planner.settle).
+    """
     out = []
     q = ev.q
     if not np.all(np.isfinite(q)) or not np.all(np.isfinite(ev.gamma)):
@@ -237,9 +250,16 @@ def violations(robot: Robot, scene: Scene, ev: Evaluation) -> list[str]:
             out.append(f"{c.name}: force {c.gamma:.2f} N at a distance {c.phi:.2e} m (γ·φ > {COMPLEMENTARITY_TOL})")
         if c.gamma > ACTIVE_FORCE and not (-TOL <= c.t <= 1 + TOL):
             out.append(f"{c.name}: the contact point is off the link")
+    for name, clearance in ev.wall:
+        if clearance < -TOL:
+            out.append(f"{name}: {-clearance:.2e} m past the wall")
     margin = np.linalg.norm(ev.zmp - scene.zmp_desired)
     if margin > scene.safe_radius + TOL:
         out.append(f"ZMP {margin:.4f} m from the centre, outside the safe circle r_s = {scene.safe_radius}")
-    if ev.object_error > scene.object_tolerance + TOL:
+    elif margin > scene.planning_radius + TOL:
+        out.append(f"ZMP {margin:.4f} m from the centre, in the margin: the planner keeps it within {scene.planning_radius}")
+    if object_tolerance is None and ev.object_error > scene.object_tolerance + TOL:
         out.append(f"object {ev.object_error:.4f} m from its target, beyond r_o = {scene.object_tolerance}")
+    elif object_tolerance is not None and ev.object_error > object_tolerance + TOL:
+        out.append(f"the bar {ev.object_error:.4f} m from its goal, farther than the {object_tolerance:.4f} m it was")
     return out

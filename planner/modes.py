@@ -23,7 +23,7 @@ import dataclasses
 import numpy as np
 
 from planner.contact import ACTIVE_FORCE
-from planner.nlp import ContactNLP, Mode, Solution
+from planner.nlp import ContactNLP, Mode, Solution, Terminal
 from planner.nlp.problem import TOL_DUAL
 
 #: a candidate this close to its edge (m) counts as touching
@@ -55,14 +55,22 @@ def switched(nlp: ContactNLP, mode: Mode, res: Solution) -> Mode | None:
     return None if tuple(new) == mode else tuple(new)
 
 
-def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: Solution | None) -> Solution:
+def solve(
+    nlp: ContactNLP,
+    theta: np.ndarray,
+    p_des: np.ndarray,
+    warm: Solution | None,
+    terminal: Terminal | None = None,
+    repeat_step: bool = True,
+) -> Solution:
     """SQP over contact modes, warm-started from the last solved waypoint.
 
     `warm` is that waypoint's solution, with θ_k its q. The start repeats the last
-    step δθ (the path's waypoints are evenly spaced) with the last forces. Returns
-    the first strongly stationary mode solution, or the last attempt (success False,
-    mode None) when none is found within MAX_MODES solves; iterations and seconds
-    are summed over every solve.
+    step δθ (the path's waypoints are evenly spaced), or stays where the robot is
+    (`repeat_step=False`: a settle step), with the last forces. Returns the first
+    strongly stationary mode solution, or the last attempt (success False, mode
+    None) when none is found within MAX_MODES solves; iterations and seconds are
+    summed over every solve. A terminal NLP takes its `terminal` parameters.
     """
     lay = nlp.layout
     if warm is None:
@@ -70,6 +78,8 @@ def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: Solution 
         phi = nlp.phi(x0, theta)
     else:
         x0 = lay.without_slack(warm.x)
+        if not repeat_step:
+            x0[lay.dtheta] = 0.0
         phi = warm.g[nlp.phi_rows]  # the last solution's q is θ_k, so its rows hold φ(θ_k)
     queue, tried = first_modes(phi, lay.forces(x0)), set()
     seconds, iterations, res = 0.0, 0, None
@@ -78,7 +88,7 @@ def solve(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, warm: Solution 
         if mode in tried:
             continue
         tried.add(mode)
-        res = nlp.solve(theta, p_des, x0, mode=mode)
+        res = nlp.solve(theta, p_des, x0, mode=mode, terminal=terminal)
         seconds += res.seconds
         iterations += max(res.iterations, 0)
         if not res.success:

@@ -7,14 +7,25 @@ one: a failed result is never used as a motion.
 
 With `--solver sqp` the answer comes from SQP over contact modes (planner.modes);
 IPOPT on the full NLP is the safety net when that answer does not verify.
+
+Two kinds of plan:
+- `Planner.plan`: the scene's path, one waypoint NLP each, as the paper does (each
+  waypoint may lag its desired point by r_o, and does);
+- `Planner.plan_goal`: the supervisor's goal. A straight path to it at the scene's
+  waypoint spacing, then the settle phase (planner.settle) until the bar is within
+  the scene's goal_tolerance or can get no closer; a plan that ends short names the
+  constraints that hold it back (planner.binding).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,10 +35,37 @@ from planner.errors import PlanningError
 from planner.nlp import ContactNLP, Options, Solution
 from planner.world import World
 
+if TYPE_CHECKING:
+    from planner.reach import Map
+
 
 class Status(enum.StrEnum):
     SOLVED = "solved"
     FAILED = "failed"
+
+
+class Phase(enum.StrEnum):
+    """A waypoint of the path to the goal, or of the settle phase after it."""
+
+    PATH = "path"
+    SETTLE = "settle"
+
+
+@dataclass(frozen=True)
+class Binding:
+    """A constraint that holds the bar back at its closest point.
+
+    Attributes:
+        rule: the NLP's row or bound ("joint left_elbow", "phi left_arm/left_port.right_edge"), or "reach".
+        words: what it is, in words.
+        gain: m, how much closer the bar would get per `unit` of relaxing it (first order, from its multiplier).
+        unit: of the relaxation, e.g. "0.1 rad", "1 cm".
+    """
+
+    rule: str
+    words: str
+    gain: float
+    unit: str
 
 
 @dataclass(frozen=True)
@@ -47,6 +85,7 @@ class Waypoint:
         iterations: solver iterations, summed likewise.
         solver: "sqp" or "ipopt": which answered (or failed last).
         evaluation: the check of (q, γ) with Pinocchio.
+        phase: of the path, or of the settle after it.
     """
 
     index: int
@@ -60,6 +99,7 @@ class Waypoint:
     iterations: int
     solver: str
     evaluation: Evaluation
+    phase: Phase = Phase.PATH
 
     @property
     def solved(self) -> bool:
@@ -68,22 +108,47 @@ class Waypoint:
 
 @dataclass(frozen=True)
 class Plan:
-    """A planned path from a start configuration.
+    """A planned path from a start configuration, and how near its goal it ends.
 
     Attributes:
         start: (n,) rad, the configuration planned from.
-        waypoints: in path order; a failed one keeps its place.
+        waypoints: in order; a failed one keeps its place (`feasible` is then False).
         ms: wall time of the whole plan, in ms.
+        goal: (2,) m, the supervisor's target for the bar's centre; the path's last
+            desired point for the scene's path.
+        tolerance: m, the scene's goal_tolerance: within it the goal is reached.
+        binding: what holds the bar back when it ends short (plan_goal only).
+        settle: why the settle phase stopped, in words ("" without one).
     """
 
     start: np.ndarray
     waypoints: tuple[Waypoint, ...]
     ms: float
+    goal: np.ndarray | None = None
+    tolerance: float = 0.0
+    binding: tuple[Binding, ...] = ()
+    settle: str = ""
 
     @property
     def feasible(self) -> bool:
-        """Every waypoint solved (and there is at least one)."""
+        """Every waypoint solved (and there is at least one): safe to execute, whether it reaches its goal or not."""
         return bool(self.waypoints) and all(w.solved for w in self.waypoints)
+
+    @property
+    def closest(self) -> np.ndarray:
+        """(2,) m, where the bar's centre ends: the last solved waypoint's."""
+        solved = [w for w in self.waypoints if w.solved]
+        return solved[-1].evaluation.object[:2] if solved else np.full(2, math.nan)
+
+    @property
+    def final_error(self) -> float:
+        """m, from where the bar ends to the goal."""
+        return float(np.linalg.norm(self.closest - self.goal)) if self.goal is not None else math.nan
+
+    @property
+    def reached(self) -> bool:
+        """The bar ends within the goal tolerance."""
+        return self.final_error <= self.tolerance
 
     @property
     def reason(self) -> str:
@@ -91,6 +156,15 @@ class Plan:
         if not self.waypoints:
             return "no waypoint was planned"
         return "; ".join(f"waypoint {w.index}: {w.reason}" for w in self.waypoints if not w.solved)
+
+    @property
+    def shortfall(self) -> str:
+        """Why a feasible plan ends short of its goal, in words; "" when it reaches it."""
+        if self.goal is None or self.reached or not self.feasible:
+            return ""
+        # + 0.0 after rounding: a centre at -0.0001 is "0.000", not "-0.000"
+        (x, y), why = np.round(self.closest, 3) + 0.0, "; ".join(b.words for b in self.binding) or "no constraint named"
+        return f"the bar ends {100 * self.final_error:.1f} cm from the goal, at ({x:.3f}, {y:.3f}): {why}"
 
 
 class Planner:
@@ -111,15 +185,15 @@ class Planner:
         return self._fallback
 
     def solve_waypoint(
-        self, index: int, theta: np.ndarray, desired: np.ndarray, warm: Solution | None
+        self, index: int, theta: np.ndarray, desired: np.ndarray, warm: Solution | None, fallback: bool = True
     ) -> tuple[Waypoint, Solution | None]:
-        """Solve, check, and fall back to IPOPT when the first solver's answer does not hold.
+        """Solve, check, and fall back to IPOPT (unless not `fallback`) when the first solver's answer does not hold.
 
         Returns the waypoint and, when it is solved, the solution that warm-starts the next.
         """
         if not np.all(np.isfinite(desired)) or desired.shape != (2,):
             raise PlanningError(f"waypoint {index}: the target must be two finite numbers (x, y), got {desired!r}")
-        attempts = [self.options.solver] + (["ipopt"] if self.options.solver == "sqp" else [])
+        attempts = [self.options.solver] + (["ipopt"] if self.options.solver == "sqp" and fallback else [])
         total_ms, iters, reasons = 0.0, 0, []
         for name in attempts:
             # the fallback NLP is built on first need: building it costs ~30 SQP solves
@@ -153,9 +227,7 @@ class Planner:
         """
         t0 = time.perf_counter()
         path = self.scene.path_xy() if path is None else np.asarray(path, float)
-        theta = self.q_start.copy() if start is None else np.asarray(start, float)
-        if theta.shape != (self.robot.nq,) or not np.all(np.isfinite(theta)):
-            raise PlanningError(f"the start configuration must be {self.robot.nq} finite numbers, got {theta!r}")
+        theta = self._start(start)
         begin, warm, out = theta.copy(), None, []
         for k, desired in enumerate(path):
             if cancelled is not None and cancelled():
@@ -164,4 +236,84 @@ class Planner:
             out.append(wp)
             if wp.solved:
                 theta, warm = wp.q, res
-        return Plan(begin, tuple(out), (time.perf_counter() - t0) * 1e3)
+        ms = (time.perf_counter() - t0) * 1e3
+        return Plan(begin, tuple(out), ms, goal=path[-1] if len(path) else None, tolerance=self.scene.goal_tolerance)
+
+    def plan_goal(
+        self,
+        goal: np.ndarray,
+        start: np.ndarray | None = None,
+        cancelled: Callable[[], bool] | None = None,
+        reach: Map | None = None,
+    ) -> Plan:
+        """The supervisor's goal (x, y of the bar's centre, m) from `start` (default: the initial grasp).
+
+        A straight path from where the bar is to the goal, at the scene's waypoint
+        spacing; a path waypoint SQP cannot solve ends the path there, without the
+        IPOPT fallback (at the edge of reach it took 0.1-0.6 s and never answered),
+        and the settle phase takes over from the last solved one.
+
+        The straight path can end in a local minimum the bar cannot settle out of
+        (a joint at its limit with the goal behind it). When it ends short and
+        `reach` is a reach map built from this start, the map's tree of safe steps
+        is the other way: its verified steps to the cell the bar got nearest the goal
+        in, then the settle phase from there. The nearer of the two is the plan, so
+        a cell the map shows reached is reached. `cancelled()` is asked between waypoints.
+        """
+        t0 = time.perf_counter()
+        goal = np.asarray(goal, float)
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+            raise PlanningError(f"the goal must be two finite numbers (x, y), got {goal!r}")
+        theta = self._start(start)
+        here = self.checker.evaluate(theta, np.zeros(len(self.candidates)), goal).object[:2]
+        plan = self._toward(theta, goal, self._path(theta, self.scene.path_between(here, goal), cancelled), cancelled)
+        if reach is not None and not plan.reached and reach.covers(theta) and not (cancelled is not None and cancelled()):
+            routed = self._toward(theta, goal, self._route(reach.route(goal)), cancelled)
+            if routed.feasible and routed.final_error < plan.final_error - 1e-4:
+                plan = routed
+        return dataclasses.replace(plan, ms=(time.perf_counter() - t0) * 1e3)
+
+    def _path(self, theta, path, cancelled) -> tuple[list[Waypoint], Solution | None, bool]:
+        """The path phase: (its solved waypoints, the last solution, whether it was cancelled)."""
+        out, warm = [], None
+        for k, desired in enumerate(path):
+            if cancelled is not None and cancelled():
+                return out, warm, True
+            wp, res = self.solve_waypoint(k, theta, desired, warm, fallback=False)
+            if not wp.solved:
+                break
+            out.append(wp)
+            theta, warm = wp.q, res
+        return out, warm, False
+
+    def _route(self, steps: list[tuple[np.ndarray, Solution]]) -> tuple[list[Waypoint], Solution | None, bool]:
+        """A reach map's route as path waypoints: each step is checked again here, and the route ends at the first that fails."""
+        out, warm = [], None
+        for k, (centre, res) in enumerate(steps):
+            ev = self.checker.evaluate(res.q, res.gamma, centre)
+            if violations(self.robot, self.scene, ev):
+                break
+            ms = res.seconds * 1e3
+            out.append(Waypoint(k, Status.SOLVED, "", res.q, centre, res.gamma, res.slack, ms, res.iterations, "sqp", ev))
+            warm = res
+        return out, warm, False
+
+    def _toward(self, begin, goal, path, cancelled) -> Plan:
+        """The plan of a path phase's waypoints and the settle phase after them."""
+        from planner import binding, settle
+
+        out, warm, stopped = path
+        if stopped:
+            return Plan(begin, tuple(out), 0.0, goal, self.scene.goal_tolerance, settle="cancelled")
+        theta = out[-1].q if out else begin
+        done = settle.settle(self, theta, warm, goal, len(out), cancelled)
+        plan = Plan(begin, tuple(out + done.waypoints), 0.0, goal, self.scene.goal_tolerance, settle=done.why)
+        if plan.feasible and not plan.reached and done.last is not None:
+            plan = dataclasses.replace(plan, binding=tuple(binding.binding(self, goal, *done.last)))
+        return plan
+
+    def _start(self, start: np.ndarray | None) -> np.ndarray:
+        theta = self.q_start.copy() if start is None else np.asarray(start, float)
+        if theta.shape != (self.robot.nq,) or not np.all(np.isfinite(theta)):
+            raise PlanningError(f"the start configuration must be {self.robot.nq} finite numbers, got {theta!r}")
+        return theta

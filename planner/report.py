@@ -49,6 +49,7 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
             {
                 "index": w.index,
                 "status": str(w.status),
+                "phase": str(w.phase),
                 "reason": w.reason,
                 "solver": w.solver,
                 "q": _list(ev.q),
@@ -84,6 +85,7 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
         "safe_radius": scene.safe_radius,
         "zmp_margin": scene.zmp_margin,
         "object_tolerance": scene.object_tolerance,
+        "goal_tolerance": scene.goal_tolerance,
         "object_wrench": _list(scene.object_wrench),
         "weights": {
             "w1": weights.object,
@@ -92,6 +94,13 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
             "force": weights.force,
             "balance": weights.balance,
         },
+        # where the plan leaves the bar against its goal (the scene's path: its last desired point)
+        "goal": _list(plan.goal),
+        "final_error": plan.final_error,
+        "reached": bool(plan.reached),
+        "closest": _list(plan.closest),
+        "binding": [{"rule": b.rule, "words": b.words, "gain_m": b.gain, "per": b.unit} for b in plan.binding],
+        "settle": plan.settle,
         "waypoints": rows,
     }
 
@@ -100,7 +109,8 @@ def table(doc: dict) -> str:
     """The per-waypoint table printed by `glovebox plan`."""
     c = np.array(doc["zmp_desired"])
     names = [k["name"] for k in doc["waypoints"][0]["contacts"]]
-    head = f"{'wp':>2} {'status':<7} {'ZMP (x, y)':>16} {'|ZMP-c|':>7} {'FZMP (x, y)':>16} {'|FZMP-c|':>8} {'obj err':>7} "
+    head = f"{'wp':>2} {'phase':<6} {'status':<7} {'ZMP (x, y)':>16} {'|ZMP-c|':>7} "
+    head += f"{'FZMP (x, y)':>16} {'|FZMP-c|':>8} {'obj err':>7} "
     head += " ".join(f"{'γ' + str(i):>7}" for i in range(len(names))) + f" {'‖τ‖':>7} {'ms':>6}"
     lines = [head]
     for w in doc["waypoints"]:
@@ -108,7 +118,7 @@ def table(doc: dict) -> str:
         err = np.linalg.norm(np.array(w["object"]["desired"]) - np.array(w["object"]["actual"]))
         g = " ".join(f"{k['gamma']:7.2f}" for k in w["contacts"])
         lines.append(
-            f"{w['index']:>2} {w['status']:<7} ({z[0]:+.3f}, {z[1]:+.3f}) {np.linalg.norm(z - c):7.4f} "
+            f"{w['index']:>2} {w['phase']:<6} {w['status']:<7} ({z[0]:+.3f}, {z[1]:+.3f}) {np.linalg.norm(z - c):7.4f} "
             f"({f[0]:+.3f}, {f[1]:+.3f}) {np.linalg.norm(f - c):8.4f} {err:7.4f} {g} "
             f"{np.linalg.norm(w['tau']):7.2f} {w['solve_ms']:6.1f}"
         )

@@ -70,6 +70,7 @@ class Scene:
     safe_radius: float
     zmp_margin: float
     object_tolerance: float
+    goal_tolerance: float  # m: a plan to the supervisor's goal reaches it when the bar ends within this
     weights: Weights
     path_displacement: np.ndarray
     waypoints: int
@@ -271,6 +272,7 @@ def parse_scene(data: dict, path: Path) -> Scene:
         safe_radius=_number(plan, "safe_radius", f"{where}.planner", positive=True),
         zmp_margin=_margin(plan, f"{where}.planner"),
         object_tolerance=_number(plan, "object_tolerance", f"{where}.planner", positive=True),
+        goal_tolerance=_number(plan, "goal_tolerance", f"{where}.planner", positive=True),
         weights=weights,
         path_displacement=_vector(task, "displacement", f"{where}.path", 2),
         waypoints=waypoints,

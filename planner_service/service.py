@@ -22,12 +22,13 @@ import uuid
 from contextlib import ExitStack
 
 import numpy as np
-import pinocchio as pin
 import zenoh
 
-from planner.controller import Controller, hand_points
+from planner.controller import Controller
 from planner.errors import PlannerError
 from planner.plan import Plan, Planner
+from planner.reach import ReachMap
+from planner.settle import terminal_nlp
 from planner.trajectory import interpolate, segment_times, stream_length, stream_phase
 from planner.world import load_world
 from planner_service.config import PlannerConfig
@@ -48,6 +49,8 @@ class Activity(enum.StrEnum):
     EXECUTING = "EXECUTING"
 
 
+#: s of solving a reach map may take: the issue's bound; the paper scene's takes 0.4-0.9
+REACH_BUDGET_S = 2.0
 #: a goal waits this long for the bridge's first state before it is refused (s)
 STATE_WAIT_S = 2.0
 
@@ -61,6 +64,7 @@ def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner:
             schema.PlanWaypoint(
                 index=w.index,
                 status=w.status,
+                phase=w.phase,
                 reason=schema.clip(w.reason),
                 q=schema.pack(w.q),
                 tau=schema.pack(ev.tau),
@@ -87,6 +91,11 @@ def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner:
         segment_s=cfg.segment_s,
         rate_hz=cfg.rate_hz,
         waypoints=rows,
+        goal=schema.pack(plan.goal),
+        goal_tolerance=plan.tolerance,
+        final_error=plan.final_error if plan.feasible else 0.0,
+        closest=schema.pack(plan.closest if plan.feasible else plan.goal),
+        binding=[schema.clip(b.words) for b in plan.binding[:8]],
         plan_ms=plan.ms,
     )
 
@@ -98,8 +107,8 @@ class PlannerService:
         world = load_world(cfg.scene)
         self.scene, self.robot = world.scene, world.robot
         self.planner = Planner(world, cfg.options)
+        terminal_nlp(self.planner, cfg.options.solver)  # the settle's and the map's, built before the first goal
         self.controller = Controller(self.robot, self.scene, self.planner.candidates)
-        self.data = self.robot.model.createData()
         self.lock = threading.Lock()
         self.wake = threading.Event()
         self.goal: schema.Goal | None = None
@@ -111,6 +120,9 @@ class PlannerService:
         self.bridge_alive = False
         self.activity = Activity.IDLE
         self.log = Log("planner")
+        self.reach: ReachMap | None = None  # the map being built, or the last one
+        self.reach_sent = False
+        self.map_id = 0
 
     # -- callbacks: they store and wake; none raises into Zenoh ------------------
     @survives
@@ -190,13 +202,11 @@ class PlannerService:
             return
         q = schema.unpack(self.state.q, self.robot.nq, "state q")
         gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
-        pin.framesForwardKinematics(self.robot.model, self.data, q)
-        hands = hand_points(self.robot, self.scene, self.data)
-        start = ((hands[0] + hands[1]) / 2)[:2]
         target = schema.unpack(goal.target, 2, "goal target")
-        path = self.scene.path_between(start, target)
-        self.status(Activity.PLANNING, f"goal {goal.goal_id}: {len(path)} waypoints to ({target[0]:.3f}, {target[1]:.3f})")
-        plan = self.planner.plan(path, start=q, cancelled=lambda: self._superseded(goal.goal_id))
+        self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")
+        # the map so far (it is built in this thread, between goals): its routes where the straight path ends short
+        reach = self.reach.result() if self.reach is not None else None
+        plan = self.planner.plan_goal(target, start=q, cancelled=lambda: self._superseded(goal.goal_id), reach=reach)
         if self._superseded(goal.goal_id):
             self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
             return
@@ -205,16 +215,20 @@ class PlannerService:
         payload = schema.encode(msg)
         self.latest = (msg, schema.digest(payload), plan, gamma0)
         self.plan_pub.put(payload)
-        if msg.feasible:
-            n, ms = len(plan.waypoints), plan.ms
-            self.status(Activity.PREVIEW, f"plan {plan_id}: {n} waypoints, feasible, planned in {ms:.0f} ms")
+        n, ms = len(plan.waypoints), plan.ms
+        if msg.feasible and plan.reached:
+            self.status(Activity.PREVIEW, f"plan {plan_id}: {n} waypoints, reaches the goal, planned in {ms:.0f} ms")
+        elif msg.feasible:
+            self.status(Activity.PREVIEW, f"plan {plan_id}: {n} waypoints, feasible; {plan.shortfall}")
         else:
             self.status(Activity.PREVIEW, f"plan {plan_id} is NOT feasible: {msg.reason}")
 
     def planning_loop(self, stop: threading.Event) -> None:
+        """Goals first, and the reach map one solve at a time between them: a goal never waits for the map."""
         done = None
         while not stop.is_set():
-            if not self.wake.wait(0.1):
+            mapping = self._map_step()
+            if not self.wake.wait(0.0 if mapping else 0.1):
                 continue
             self.wake.clear()
             with self.lock:
@@ -226,6 +240,48 @@ class PlannerService:
                 self.plan_goal(goal)
             except (PlannerError, WireError) as exc:
                 self.status(Activity.IDLE, f"goal {goal.goal_id} refused: {exc}")
+
+    # -- the reach map ------------------------------------------------------------
+    def _map_step(self) -> bool:
+        """One solve of the reach map, from the measured configuration; True while there is more to do.
+
+        The map starts afresh when the robot has moved since the last one (after every
+        motion), and waits while a plan streams (its solves would hold the GIL the
+        stream needs) or the bridge is moving.
+        """
+        state = self.state
+        if state is None or state.mode in schema.MOVING or (self.streaming is not None and self.streaming.is_alive()):
+            return False
+        q = schema.unpack(state.q, self.robot.nq, "state q")
+        # a joint farther than planner.reach.SAME_START_RAD from the map's start: the robot has moved
+        if self.reach is None or not self.reach.covers(q):
+            gamma = schema.unpack(state.gamma, len(self.planner.candidates), "state gamma")
+            self.reach = ReachMap(self.planner, q, gamma)
+            self.reach_sent = False
+        if self.reach_sent:
+            return False
+        if self.reach.step() and self.reach.seconds < REACH_BUDGET_S:
+            return True
+        self._publish_map(self.reach.result())
+        self.reach_sent = True
+        return False
+
+    def _publish_map(self, m) -> None:
+        self.map_id += 1
+        msg = schema.ReachMap(
+            map_id=self.map_id,
+            stamp_ns=time.time_ns(),
+            start_q=schema.pack(m.start),
+            xs=schema.pack(m.xs),
+            ys=schema.pack(m.ys),
+            verdict=schema.pack(m.verdict.astype(float)),
+            error=schema.pack(m.error),
+            goal_tolerance=self.scene.goal_tolerance,
+            seconds=m.seconds,
+        )
+        self.reach_pub.put(schema.encode(msg))
+        c = m.counts()
+        self.log(f"reach map {self.map_id}: {c['reached']} cells reached, {c['short']} short, in {m.seconds:.2f} s")
 
     # -- streaming -----------------------------------------------------------------
     def start_stream(self, msg: schema.Plan, digest: str, plan: Plan, gamma0: np.ndarray) -> None:
@@ -307,6 +363,7 @@ class PlannerService:
                 # bridge's seq check and watchdog already handle.
                 qos = dict(congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True)
             self.cmd_pub = declare(session.declare_publisher(k.cmd, encoding=encoding(schema.Command), **qos))
+            self.reach_pub = declare(session.declare_publisher(k.reach, encoding=encoding(schema.ReachMap)))
             declare(session.declare_subscriber(k.goal, self.on_goal))
             declare(session.declare_subscriber(k.state, self.on_state))
             declare(session.declare_subscriber(k.approved, self.on_approved))

@@ -1,7 +1,7 @@
 """Session recordings: every message under the prefix, in an MCAP file that Foxglove opens.
 
 One channel per key (`/goal`, `/plan`, `/approved`, `/abort`, `/reset`, `/cmd`,
-`/state`, `/status`), plus `/alive` (liveliness changes), `/faults` (each new fault
+`/state`, `/status`, `/reach`), plus `/alive` (liveliness changes), `/faults` (each new fault
 the bridge reports) and `/undecodable` (payloads that were not a message, kept as
 they came). Messages are JSON with a JSON schema, so Foxglove can plot any field:
 the wire's float64 byte arrays become flat lists of numbers (`zmp[1]`,
@@ -45,6 +45,7 @@ TOPICS: dict[str, type[schema.Message]] = {
     "cmd": schema.Command,
     "state": schema.State,
     "status": schema.Status,
+    "reach": schema.ReachMap,
 }
 
 

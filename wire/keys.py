@@ -16,7 +16,7 @@ class Keys:
         if not prefix or any(c in prefix for c in "*$?#"):
             raise WireError(f"key prefix {prefix!r} must be a plain key expression like {DEFAULT_PREFIX!r}")
         self.prefix = prefix
-        for name in ("goal", "plan", "approve", "approved", "abort", "reset", "cmd", "state", "status"):
+        for name in ("goal", "plan", "approve", "approved", "abort", "reset", "cmd", "state", "status", "reach"):
             setattr(self, name, f"{prefix}/{name}")
         self.everything = f"{prefix}/**"
         self.alive_all = f"{prefix}/alive/**"

@@ -111,6 +111,9 @@ class Goal(Message):
     who: Name = ""
 
 
+Short = Annotated[str, msgspec.Meta(max_length=16)]
+
+
 class PlanWaypoint(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     SHAPES: ClassVar[dict[str, tuple]] = {
         "q": ("n",),
@@ -125,7 +128,8 @@ class PlanWaypoint(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
         "hands": (2, 3),
     }
     index: Annotated[int, msgspec.Meta(ge=0, lt=MAX_WAYPOINTS)]
-    status: Annotated[str, msgspec.Meta(max_length=16)]  # "solved" | "failed"
+    status: Short  # "solved" | "failed"
+    phase: Short  # "path" | "settle": of the path to the goal, or of the settle phase after it
     reason: Text
     q: Array  # (n,) rad
     tau: Array  # (n,) N·m, Eq. 10
@@ -140,10 +144,14 @@ class PlanWaypoint(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class Plan(Message):
-    """key `plan`: a preview. Only a feasible plan may be approved, and only by its digest."""
+    """key `plan`: a preview. Only a feasible plan may be approved, and only by its digest.
+
+    A feasible plan may end short of its goal: it says by how much (final_error), where
+    (closest), and why (binding); it reaches it when final_error <= goal_tolerance.
+    """
 
     SCHEMA = "glovebox.Plan"
-    SHAPES = {"start_q": ("n",), "start_gamma": ("k",)}
+    SHAPES = {"start_q": ("n",), "start_gamma": ("k",), "goal": (2,), "closest": (2,)}
     MAX_BYTES = 1 << 20
     DIMS = {"n": "joint_names", "k": "contact_names"}
     plan_id: Name
@@ -158,6 +166,11 @@ class Plan(Message):
     segment_s: Annotated[float, msgspec.Meta(gt=0.0, le=60.0)]  # execution time per waypoint segment
     rate_hz: Annotated[float, msgspec.Meta(gt=0.0, le=MAX_RATE_HZ)]  # the stream's: command seq is due seq / rate_hz s in
     waypoints: Annotated[list[PlanWaypoint], msgspec.Meta(max_length=MAX_WAYPOINTS)]
+    goal: Array  # (2,) m, the supervisor's target for the bar's centre
+    goal_tolerance: Annotated[float, msgspec.Meta(gt=0.0, le=1.0)]  # m: within it, the goal is reached
+    final_error: Annotated[float, msgspec.Meta(ge=0.0)]  # m, from where the bar ends to the goal
+    closest: Array  # (2,) m, where the bar's centre ends
+    binding: Annotated[list[Text], msgspec.Meta(max_length=8)]  # what holds it back, in words, when it ends short
     plan_ms: Annotated[float, msgspec.Meta(ge=0.0)] = 0.0
 
 
@@ -268,6 +281,23 @@ class State(Message):
     refusals: Annotated[dict[Name, Count], msgspec.Meta(max_length=64)] = {}
 
 
+class ReachMap(Message):
+    """key `reach`: where the bar can be put from `start_q`, cell by cell (planner.reach)."""
+
+    SCHEMA = "glovebox.ReachMap"
+    SHAPES = {"start_q": ("n",), "xs": ("nx",), "ys": ("ny",), "verdict": ("nx", "ny"), "error": ("nx", "ny")}
+    MAX_BYTES = 128 << 10
+    map_id: Count
+    stamp_ns: Stamp
+    start_q: Array  # (n,) rad, the configuration it was built from
+    xs: Array  # (nx,) m, the cells' centres along x
+    ys: Array  # (ny,) m, along y
+    verdict: Array  # (nx, ny): 0 reached within goal_tolerance, 1 short but within r_o, 2 no safe plan
+    error: Array  # (nx, ny) m, the bar's closest approach to each centre; +inf where no safe plan was found
+    goal_tolerance: Annotated[float, msgspec.Meta(gt=0.0, le=1.0)]
+    seconds: Annotated[float, msgspec.Meta(ge=0.0)]  # its build, in solving time
+
+
 class Status(Message):
     """key `status`: a process's state and its last event, in words."""
 
@@ -281,7 +311,19 @@ class Status(Message):
     counters: Annotated[dict[Name, Count], msgspec.Meta(max_length=16)] = {}
 
 
-MESSAGES: tuple[type[Message], ...] = (Goal, Plan, ApproveRequest, ApproveReply, Approval, Abort, Reset, Command, State, Status)
+MESSAGES: tuple[type[Message], ...] = (
+    Goal,
+    Plan,
+    ApproveRequest,
+    ApproveReply,
+    Approval,
+    Abort,
+    Reset,
+    Command,
+    State,
+    Status,
+    ReachMap,
+)
 
 
 class _Header(msgspec.Struct):
@@ -318,23 +360,25 @@ def decode(cls: type[Message], payload: bytes) -> Message:
 
 
 def _check_shapes(msg, where: str, dims: dict[str, int]) -> None:
-    """Every array of msg against its declared shape; a dimension first seen in an array is bound by it."""
+    """Every array of msg against its declared shape; a dimension first seen in an array is bound by it.
+
+    A shape's numbers and its dimensions already bound give the size it must have; one
+    dimension not yet bound is bound by the array itself (the fields are checked in
+    the order SHAPES lists them).
+    """
     for field, shape in type(msg).SHAPES.items():
         size = len(getattr(msg, field))
         if size % 8:
             raise WireError(f"{where}.{field}: {size} bytes, not a whole number of float64")
-        count, fixed = size // 8, math.prod(d for d in shape if isinstance(d, int))
-        symbols = [d for d in shape if isinstance(d, str)]
-        if not symbols:
-            expected = fixed
-        elif symbols[0] in dims:
-            expected = dims[symbols[0]] * fixed
-        elif count % fixed == 0:
-            dims[symbols[0]], expected = count // fixed, count
-        else:
-            raise WireError(f"{where}.{field}: {count} float64 is not a multiple of {fixed}, for shape {shape}")
-        if count != expected:
-            raise WireError(f"{where}.{field}: {count} float64, expected {expected} for shape {shape} with {dims}")
+        count = size // 8
+        known = math.prod(d if isinstance(d, int) else dims[d] for d in shape if isinstance(d, int) or d in dims)
+        unbound = [d for d in shape if isinstance(d, str) and d not in dims]
+        if len(unbound) > 1:
+            raise WireError(f"{where}.{field}: its shape {shape} has more than one dimension not yet known")
+        if unbound and count % known == 0:
+            dims[unbound[0]] = count // known
+        elif count != known:
+            raise WireError(f"{where}.{field}: {count} float64, expected {known} for shape {shape} with {dims}")
 
 
 def digest(payload: bytes) -> str:

@@ -57,26 +57,52 @@ class Constraint:
         self.names.append(name)
 
 
-def wall_rows(robot: Robot, scene: Scene, kin: Kinematics, chains, cons: Constraint) -> None:
+@dataclass(frozen=True)
+class WallRule:
+    """One point of an arm against the wall plane y = wall_y: the clearance σ (wall_y − y) − ρ ≥ 0.
+
+    Attributes:
+        name: in words, e.g. "left_elbow behind the wall".
+        joint: the joint whose origin it is, or None for a frame.
+        frame: the frame whose origin it is (the palm), or None.
+        side: +1 behind the wall (y ≤ wall_y − ρ), −1 in front (y ≥ wall_y + ρ).
+        radius: ρ (m), of the link there.
+    """
+
+    name: str
+    joint: int | None
+    frame: int | None
+    side: float
+    radius: float
+
+    def clearance(self, y, wall_y: float):
+        """m, ≥ 0 when the rule holds: y is the point's y (casadi or a number)."""
+        return self.side * (wall_y - y) - self.radius
+
+
+def wall_rules(robot: Robot, scene: Scene, chains) -> list[WallRule]:
     """The wall is crossed only by the support link: joints before it behind, after it in front."""
     model = robot.model
+    out = []
     for arm, chain in zip(scene.arms, chains):
         support = robot.link_joint(arm.support_link)
         joints = list(model.supports[chain.palm_joint][1:])
-        for j in joints:
-            if j == joints[0]:
-                continue  # the shoulder is fixed to the pelvis
+        for j in joints[1:]:  # the shoulder is fixed to the pelvis
             link = model.frames[model.getFrameId(model.names[j])].name
-            # the link ending at joint j, and the one starting there
-            before = _link_of(robot, model.parents[j])
-            after = _link_of(robot, j)
-            y = kin.joints[j].p[1]
-            if j <= support:
-                cons.add(y + robot.radius(before), -ca.inf, scene.wall_y, f"{link} behind the wall")
-            else:
-                cons.add(y - robot.radius(after), scene.wall_y, ca.inf, f"{link} in front of the wall")
-        palm = kin.frame(chain.palm).p[1]
-        cons.add(palm - robot.radius(_link_of(robot, chain.palm_joint)), scene.wall_y, ca.inf, f"{arm.palm} in front of the wall")
+            if j <= support:  # the link ending at joint j is behind the wall
+                out.append(WallRule(f"{link} behind the wall", j, None, 1.0, robot.radius(_link_of(robot, model.parents[j]))))
+            else:  # the one starting there, in front
+                out.append(WallRule(f"{link} in front of the wall", j, None, -1.0, robot.radius(_link_of(robot, j))))
+        radius = robot.radius(_link_of(robot, chain.palm_joint))
+        out.append(WallRule(f"{arm.palm} in front of the wall", None, chain.palm, -1.0, radius))
+    return out
+
+
+def wall_rows(robot: Robot, scene: Scene, kin: Kinematics, chains, cons: Constraint) -> None:
+    """The wall rules as rows: clearance ≥ 0."""
+    for rule in wall_rules(robot, scene, chains):
+        y = kin.joints[rule.joint].p[1] if rule.joint is not None else kin.frame(rule.frame).p[1]
+        cons.add(rule.clearance(y, scene.wall_y), 0.0, ca.inf, rule.name)
 
 
 def _link_of(robot: Robot, joint: int) -> str:

@@ -19,6 +19,16 @@ s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
 with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
 
+The terminal variant (`terminal=True`, the settle phase and the closest point,
+planner.settle) has the same variables and rows, with p extended by [w_o, w_m, ρ, d]:
+
+    minimise  w_o‖g − p_o‖² + w_m‖δθ‖² + w3 s + w_f ‖γ/F‖² (+ w_b …)
+    with r_o's row replaced by
+        ρ² − ‖g − p_o‖² ≥ 0            never farther from the goal g than ρ (the error at θ_k)
+        d² − ‖p_o − p_o(θ_k)‖² ≥ 0      the bar moves at most d in one step
+
+θ_k itself satisfies every row (ρ's with equality), so each step has a feasible point.
+
 A contact mode (one bool per candidate) pins the complementarity through bounds:
 active → φ = 0, inactive → γ = 0. Then γᵀφ ≡ 0, s is fixed at 0 and the
 complementarity row is dropped (its bounds freed). What is left is a smooth NLP
@@ -65,6 +75,23 @@ BALANCES = ("none", "uniform")
 
 
 @dataclass(frozen=True)
+class Terminal:
+    """The terminal NLP's parameters: its weights, the radius it stays within, the step it may take.
+
+    Attributes:
+        w_object: w_o, on ‖g − p_o‖² (m⁻²).
+        w_motion: w_m, on ‖δθ‖² (rad⁻²).
+        radius: ρ (m): the bar ends no farther than this from the goal.
+        bar_step: d (m): the bar moves at most this far.
+    """
+
+    w_object: float
+    w_motion: float
+    radius: float
+    bar_step: float
+
+
+@dataclass(frozen=True)
 class Options:
     """How a waypoint is solved; these defaults are the product's (the CLI's flags read them here)."""
 
@@ -103,8 +130,10 @@ def silenced_stdout():
 class ContactNLP:
     """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
 
-    def __init__(self, robot: Robot, scene: Scene, candidates: list[Candidate], options: Options = Options()):
-        self.robot, self.scene, self.options = robot, scene, options
+    def __init__(
+        self, robot: Robot, scene: Scene, candidates: list[Candidate], options: Options = Options(), terminal: bool = False
+    ):
+        self.robot, self.scene, self.options, self.terminal = robot, scene, options, terminal
         self.candidates = list(candidates)
         self.chains = arm_chains(robot, scene, self.candidates)
         n, nc = robot.nq, len(self.candidates)
@@ -112,7 +141,7 @@ class ContactNLP:
         self.layout = Layout(n, nc, scene.object_mass * float(-scene.gravity[2]))
 
         x = ca.SX.sym("x", self.layout.size)
-        p = ca.SX.sym("p", n + 2 + 1 + 1)
+        p = ca.SX.sym("p", n + 2 + 1 + 1 + (4 if terminal else 0))
         dtheta, gamma_s, slack_s = x[self.layout.dtheta], x[self.layout.gamma], x[self.layout.slack]
         theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 3]
         gamma = self.layout.force_scale * gamma_s
@@ -137,7 +166,15 @@ class ContactNLP:
         zmp_err = zmp - ca.DM(scene.zmp_desired)
         cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
         obj_err = p_des - center[:2]
-        cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
+        if terminal:
+            w_object, w_motion, radius, bar_step = (p[n + 4 + i] for i in range(4))
+            cons.add(radius**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "the bar no farther from the goal")
+            before = Kinematics(robot, theta)
+            center_before = (before.frame(self.chains[0].palm).p + before.frame(self.chains[1].palm).p) / 2
+            cons.add(bar_step**2 - ca.sumsqr(center[:2] - center_before[:2]), 0.0, ca.inf, "the bar's step")
+        else:
+            w_object, w_motion = scene.weights.object, scene.weights.motion
+            cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
         wall_rows(robot, scene, kin, self.chains, cons)
 
         if options.torque_limits:
@@ -155,7 +192,7 @@ class ContactNLP:
                 cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
 
         w = scene.weights
-        cost = w.object * ca.sumsqr(obj_err) + w.motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
+        cost = w_object * ca.sumsqr(obj_err) + w_motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
         if options.balance == "uniform":
             left = sum(gamma_s[k] for k in self.chains[0].candidates)
             right = sum(gamma_s[k] for k in self.chains[1].candidates)
@@ -176,15 +213,16 @@ class ContactNLP:
         self._derivatives = None
         self._solver = self._make_solver(options.solver)
 
-    def bounds(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, theta: np.ndarray, step_limit: float = STEP_LIMIT) -> tuple[np.ndarray, np.ndarray]:
         """The box on x: joint limits and the step limit on δθ; γ̃ ≥ 0 and s̃ ≥ 0."""
-        lbx = np.concatenate([np.maximum(self.robot.q_min - theta, -STEP_LIMIT), np.zeros(self.nc + 1)])
-        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, STEP_LIMIT), np.full(self.nc + 1, np.inf)])
+        lbx = np.concatenate([np.maximum(self.robot.q_min - theta, -step_limit), np.zeros(self.nc + 1)])
+        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, step_limit), np.full(self.nc + 1, np.inf)])
         return lbx, ubx
 
     def phi(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """φ (m) of every candidate at q = θ + δθ."""
-        return np.asarray(self.phi_fun(x, self.params(theta, np.zeros(2)))).ravel()
+        terminal = Terminal(0.0, 0.0, 1.0, 1.0) if self.terminal else None  # φ does not depend on them
+        return np.asarray(self.phi_fun(x, self.params(theta, np.zeros(2), terminal=terminal))).ravel()
 
     def _make_solver(self, kind: str):
         common = {"print_time": False, "error_on_fail": False}
@@ -213,13 +251,20 @@ class ContactNLP:
         if self._derivatives is None:
             plain = ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
             # the derivatives SQP evaluates every iteration, as C (planner.compiled)
-            self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], "waypoint_nlp")
+            name = "terminal_nlp" if self.terminal else "waypoint_nlp"
+            self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], name)
         hess, jac = self._derivatives
         return ca.nlpsol("sqp", "sqpmethod", self.nlp, {**opts, "hess_lag": hess, "jac_fg": jac})
 
-    def params(self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None) -> np.ndarray:
+    def params(
+        self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None, terminal: Terminal | None = None
+    ) -> np.ndarray:
+        """p = [θ_k, p_o^d (the goal g, terminal), L, w3] (+ [w_o, w_m, ρ, d], terminal)."""
         w3 = self.scene.weights.slack if w_slack is None else w_slack
-        return np.concatenate([theta, p_des, [self.scene.object_length, w3]])
+        if self.terminal != (terminal is not None):
+            raise PlanningError("a terminal NLP is solved with its Terminal parameters, a waypoint NLP without")
+        tail = [] if terminal is None else [terminal.w_object, terminal.w_motion, terminal.radius, terminal.bar_step]
+        return np.concatenate([theta, p_des, [self.scene.object_length, w3], tail])
 
     def solve(
         self,
@@ -229,16 +274,19 @@ class ContactNLP:
         multipliers: tuple[np.ndarray, np.ndarray] | None = None,
         w_slack: float | None = None,
         mode: Mode | None = None,
+        terminal: Terminal | None = None,
+        step_limit: float = STEP_LIMIT,
     ) -> Solution:
         """Solve once from x0 (default: all zeros, the paper's start), θ_k = theta, p_o^d = p_des.
 
         `multipliers` (lam_x, lam_g) warm-start SQP's duals. `mode` (one bool per
         candidate) pins the contact state through bounds alone: an active candidate
         gets φ = 0, an inactive one γ = 0, and s = 0 with the complementarity row freed
-        (γᵀφ ≡ 0 there). The full NLP is `mode=None`.
+        (γᵀφ ≡ 0 there). The full NLP is `mode=None`. A terminal NLP takes its
+        `terminal` parameters, p_des its goal.
         """
         lay = self.layout
-        lbx, ubx = self.bounds(theta)
+        lbx, ubx = self.bounds(theta, step_limit)
         lbg, ubg = self.lbg, self.ubg
         if mode is not None:
             lbg, ubg = lbg.copy(), ubg.copy()
@@ -249,7 +297,7 @@ class ContactNLP:
                     ubg[self.phi_rows[k]] = 0.0
                 else:
                     ubx[lay.gamma.start + k] = 0.0
-        args = {"p": self.params(theta, p_des, w_slack), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        args = {"p": self.params(theta, p_des, w_slack, terminal), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         # inside the box: θ_k may sit a rounding error past a joint limit, and an
         # SQP step of 1e-8 is below what the QP solvers resolve
         args["x0"] = np.clip(lay.zeros() if x0 is None else x0, lbx, ubx)

@@ -9,21 +9,22 @@ from wire import schema
 N, K = 8, 4
 
 
-def state(mode="IDLE", gamma=None) -> schema.State:
+def state(mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None) -> schema.State:
     z = schema.pack
     return schema.State(
-        seq=0, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id="", q=z(np.zeros(N)), tau=z(np.ones(N)),
+        seq=0, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id=plan_id, q=z(np.zeros(N)),
+        tau=z(np.ones(N) if tau is None else tau),
         contact_forces=z(np.zeros((K, 3))), contact_points=z(np.zeros((K, 3))), gamma=z(np.zeros(K) if gamma is None else gamma),
-        zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(np.zeros(3)), hands=z(np.zeros((2, 3))), phase=0.0,
+        zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(bar), hands=z(np.zeros((2, 3))), phase=0.0,
         fault="", clamped=[], accepted=0, rejected=0, last_reject="",
     )  # fmt: skip
 
 
-def plan(goal_id, feasible=True, reason="") -> schema.Plan:
+def plan(goal_id, feasible=True, reason="", final_error=0.0, binding=()) -> schema.Plan:
     z = schema.pack
     wps = [
         schema.PlanWaypoint(
-            index=i, status="solved" if feasible or i == 0 else "failed",
+            index=i, status="solved" if feasible or i == 0 else "failed", phase="path" if i < 2 else "settle",
             reason="" if feasible or i == 0 else "ZMP 0.1600 m from the centre, outside the safe circle r_s = 0.15",
             q=z(np.zeros(N)), tau=z(np.zeros(N)), gamma=z(np.zeros(K)), contact_points=z(np.zeros((K, 3))),
             contact_forces=z(np.zeros((K, 3))), zmp=z(np.zeros(2)), fzmp=z(np.zeros(2)), object=z(np.zeros(3)),
@@ -34,5 +35,6 @@ def plan(goal_id, feasible=True, reason="") -> schema.Plan:
     return schema.Plan(
         plan_id=f"p{goal_id}", goal_id=goal_id, stamp_ns=0, feasible=feasible, reason=reason,
         joint_names=[f"j{i}" for i in range(N)], contact_names=[f"c{i}" for i in range(K)], start_q=z(np.zeros(N)),
-        start_gamma=z(np.zeros(K)), segment_s=0.5, rate_hz=500.0, waypoints=wps,
+        start_gamma=z(np.zeros(K)), segment_s=0.5, rate_hz=500.0, waypoints=wps, goal=z([0.0, 1.0]), goal_tolerance=0.01,
+        final_error=final_error, closest=z([0.0, 1.0 - final_error]), binding=list(binding),
     )  # fmt: skip

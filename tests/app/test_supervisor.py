@@ -115,3 +115,64 @@ def test_the_plots_are_sampled_not_fed_every_state():
     for _ in range(5):
         s.on_state(_state())
     assert s.plot_data().shape[1] == 1
+
+
+def test_the_gizmo_says_reached_short_or_infeasible():
+    from app import palette
+    from app.supervisor import Verdict
+
+    s = _sup()
+    s.connected("1")
+    for plan, verdict, color in (
+        (dict(final_error=0.004), Verdict.REACHED, palette.GREEN),
+        (dict(final_error=0.034, binding=["reach: the arms alone get it no nearer than 3.4 cm"]), Verdict.SHORT, palette.AMBER),
+        (dict(feasible=False, reason="waypoint 1: ZMP"), Verdict.INFEASIBLE, palette.RED),
+    ):
+        g = s.release_goal("1", [0, 1])
+        assert s.verdict() == Verdict.PENDING
+        s.on_plan(_plan(g.goal_id, **plan))
+        assert s.verdict() == verdict and s.goal_color() == color
+    s.release_goal("1", [0, 1])
+    s.on_plan(_plan(s.goal_id, final_error=0.034, binding=["reach: the arms alone get it no nearer than 3.4 cm"]))
+    s.on_state(_state())
+    assert s.approve_check("1")[0]  # approvable: the GUI asks for the confirmation
+    assert s.confirm_text() == "ends 3.4 cm short of the target: reach: the arms alone get it no nearer than 3.4 cm"
+
+
+def test_an_executed_plan_is_done_its_ghost_gone_and_where_the_bar_ended_said():
+    s = _sup()
+    s.connected("1")
+    g = s.release_goal("1", [0, 1])
+    s.on_plan(_plan(g.goal_id, final_error=0.004))
+    s.on_state(_state())
+    assert s.view() == View.PREVIEW
+    s.approved(f"p{g.goal_id}")
+    s.on_state(_state("EXECUTING", plan_id=f"p{g.goal_id}"))
+    s.on_state(_state("IDLE", bar=(0.0, 0.99, 1.1)))
+    assert s.view() == View.IDLE and s.done[0] == f"p{g.goal_id}"
+    assert s.outcome() == f"plan p{g.goal_id} executed: the bar ended at (0.000, 0.990), 1.0 cm from the target"
+
+
+def test_replan_sends_the_same_target_from_where_the_robot_is():
+    s = _sup()
+    s.connected("1")
+    assert not s.replan_check("1")[0]
+    first = s.release_goal("1", [0.1, 0.9])
+    s.on_plan(_plan(first.goal_id))
+    s.on_state(_state("ABORTED"))
+    assert "reset it first" in s.replan("1") and not s.replan_check("1")[0]
+    s.on_state(_state("HOLD"))
+    assert s.replan_check("1")[0] and not s.replan_check("2")[0]
+    again = s.replan("1")
+    assert again.goal_id == first.goal_id + 1 and again.target == first.target
+
+
+def test_a_constant_value_gets_a_sensible_plot_range():
+    s = _sup()
+    for _ in range(5):
+        s.on_state(_state(tau=np.full(N, 19.29 / np.sqrt(N))))
+    (f_lo, f_hi), (t_lo, t_hi), (z_lo, z_hi) = s.plot_ranges()
+    eps = 1e-9  # of rounding
+    assert f_hi - f_lo >= 10.0 - eps and f_lo >= 0.0
+    assert t_hi - t_lo >= 10.0 - eps and t_lo <= 19.29 <= t_hi
+    assert z_hi - z_lo >= 0.05 - eps and z_lo <= 0.1 <= z_hi

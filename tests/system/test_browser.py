@@ -45,7 +45,7 @@ def up(tmp_path):
     log = open(tmp_path / "up.log", "w")
     cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", router, "--port", str(port), "--prefix", prefix]
     cmd += ["--recordings", str(tmp_path), "--watchdog-ms", str(TEST_WATCHDOG_MS)]
-    proc = subprocess.Popen([*cmd, "--segment-time", "3.0"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen([*cmd, "--segment-time", "0.8"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
     try:
         yield router, port, prefix, tmp_path / "up.log"
     finally:
@@ -97,14 +97,15 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     a, b = pixel(start + [off, off, 0.0]), pixel(target + [off, off, 0.0])
     drag(page, a, b)
 
-    # 3. a preview is shown, for a goal where the mouse left the gizmo
+    # 3. a preview is shown, for a goal where the mouse left the gizmo: it reaches it, green
     wait_for(lambda: plans, 30, "the planner's preview of the dragged goal")
-    page.get_by_text(re.compile(r"Plan \S+: feasible")).wait_for(timeout=10_000)
-    last = schema.unpack(plans[-1].waypoints[-1].object_desired, 2)
-    assert np.linalg.norm(last - target[:2]) < 0.03, last
+    page.get_by_text(re.compile(r"Plan \S+: feasible, reaches the target")).wait_for(timeout=10_000)
+    goal = schema.unpack(plans[-1].goal, 2)
+    assert np.linalg.norm(goal - target[:2]) < 0.03, goal
+    assert plans[-1].final_error <= scene.goal_tolerance and [w.phase for w in plans[-1].waypoints][-1] == "settle"
     page.screenshot(path=ARTIFACTS / "2-preview.png")
 
-    # 4. Approve
+    # 4. Approve: no confirmation for a plan that reaches its target
     approve = page.get_by_role("button", name="Approve")
     wait_for(lambda: approve.is_enabled(), 10, "Approve to be enabled")
     approve.click()
@@ -115,11 +116,57 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     assert any(s.mode == "EXECUTING" for s in states)
     page.screenshot(path=ARTIFACTS / "3-executing.png")
 
-    # 6. Abort mid-motion: the bridge holds, latched
-    assert states[-1].mode == "EXECUTING"
+    # 6. to its end: the heading says IDLE, the plan is done and its ghost gone, and the bar is at the target
+    page.get_by_text("IDLE", exact=True).wait_for(timeout=30_000)
+    page.get_by_text(re.compile(r"executed: the bar ended at \(.*\), \d\.\d cm from the target")).first.wait_for(timeout=5_000)
+    body = page.inner_text("body")
+    assert re.search(r"done: plan \S+ executed: the bar ended", body), body  # the plan is marked done...
+    assert not re.search(r"Step \d+/\d+ \(", body), body  # ...and its ghost no longer steps through it
+    assert states[-1].mode == "IDLE"
+    ended = schema.unpack(states[-1].object, 3)[:2]
+    assert np.linalg.norm(ended - goal) <= scene.goal_tolerance, ended  # measured on the wire
+    page.screenshot(path=ARTIFACTS / "4-done.png")
+
+    # 7. drag on, 20 cm further, beyond the reach: amber, the gap named, and approving it takes a confirmation
+    here, beyond = target, target + [0.0, 0.20, 0.0]
+    n = len(plans)
+    drag(page, pixel(here + [off, off, 0.0]), pixel(beyond + [off, off, 0.0]))
+    wait_for(lambda: len(plans) > n, 30, "the preview of the goal beyond the reach")
+    short = plans[-1]
+    assert short.feasible and short.final_error > scene.goal_tolerance and short.binding
+    page.get_by_text(re.compile(r"ends \d+\.\d cm short of the target")).first.wait_for(timeout=10_000)
+    page.screenshot(path=ARTIFACTS / "5-short.png")
+    wait_for(lambda: approve.is_enabled(), 10, "Approve to be enabled")
+    approve.click()
+    confirm = page.get_by_role("button", name=re.compile(r"Approve, \d+\.\d cm short"))
+    confirm.wait_for(timeout=10_000)
+    time.sleep(0.5)
+    assert states[-1].mode == "IDLE"  # not before the confirmation
+    confirm.click()
+
+    # 8. Abort mid-motion: the bridge holds, latched
+    page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+    wait_for(lambda: states[-1].mode == "EXECUTING", 5, "the execution on the wire")
     page.get_by_role("button", name="Abort").click()
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
     wait_for(lambda: states[-1].mode == "ABORTED", 5, "the bridge to hold")
     assert "aborted by app:" in states[-1].fault
-    assert states[-1].phase < len(plans[-1].waypoints)  # it stopped short of the last waypoint
-    page.screenshot(path=ARTIFACTS / "4-aborted.png")
+    assert states[-1].phase < len(short.waypoints)  # it stopped short of the last waypoint
+    page.screenshot(path=ARTIFACTS / "6-aborted.png")
+
+    # 9. Reset (confirmed), then Replan: the same goal, planned again from where the abort left the robot
+    page.get_by_role("button", name="Reset…").click()
+    page.get_by_role("button", name="Reset", exact=True).click()
+    page.get_by_text("IDLE", exact=True).wait_for(timeout=10_000)
+    held = schema.unpack(states[-1].q, robot.nq)
+    n = len(plans)
+    replan = page.get_by_role("button", name="Replan")
+    wait_for(lambda: replan.is_enabled(), 10, "Replan to be enabled")
+    replan.click()
+    wait_for(lambda: len(plans) > n, 30, "the replanned preview")
+    again = plans[-1]
+    np.testing.assert_allclose(schema.unpack(again.goal, 2), schema.unpack(short.goal, 2))
+    assert again.goal_id > short.goal_id
+    np.testing.assert_allclose(schema.unpack(again.start_q, robot.nq), held, atol=5e-3)  # from the measured configuration
+    assert np.linalg.norm(schema.unpack(again.start_q, robot.nq) - schema.unpack(short.start_q, robot.nq)) > 0.05
+    page.screenshot(path=ARTIFACTS / "7-replanned.png")

@@ -95,6 +95,19 @@ def test_another_plan_under_the_same_id_is_refused_and_the_genuine_one_executes(
     assert _delta(end, before) == {"plan-id-reused": 1, "approve-digest": 1}
 
 
+def _forged_plan_refused(stack, liar, forged: schema.Plan, says: str, rule: str) -> None:
+    """Put the forged plan, ask to approve it: refused with `says`, counted under `rule`, and nothing moved."""
+    liar.put(stack.keys.plan, forged)
+    wait_for(lambda: stack.digests.get(forged.plan_id), 3, "the forged plan")
+    time.sleep(0.1)
+    before = stack.state
+    reply = stack.approve(forged.plan_id)
+    assert not reply.accepted and says in reply.reason, reply.reason
+    time.sleep(0.2)
+    assert stack.state.mode == "IDLE" and _refused(stack.state, before, rule) == 1
+    np.testing.assert_array_equal(schema.unpack(stack.state.q, 8), schema.unpack(before.q, 8))
+
+
 def test_a_plan_claiming_feasible_with_its_zmp_outside_the_circle_is_refused(stack, liar):
     plan = _goal(stack)
     wps = list(plan.waypoints)
@@ -102,15 +115,13 @@ def test_a_plan_claiming_feasible_with_its_zmp_outside_the_circle_is_refused(sta
         wps[i] = msgspec.structs.replace(wps[i], gamma=schema.pack(np.zeros(4)), contact_forces=schema.pack(np.zeros((4, 3))))
     forged = msgspec.structs.replace(plan, plan_id="liar-1", waypoints=wps)
     assert forged.feasible
-    liar.put(stack.keys.plan, forged)
-    wait_for(lambda: stack.digests.get("liar-1"), 3, "the forged plan")
-    time.sleep(0.1)
-    before = stack.state
-    reply = stack.approve("liar-1")
-    assert not reply.accepted and "outside the safe circle r_s = 0.15" in reply.reason, reply.reason
-    time.sleep(0.2)
-    assert stack.state.mode == "IDLE" and _refused(stack.state, before, "zmp") == 1
-    np.testing.assert_array_equal(schema.unpack(stack.state.q, 8), schema.unpack(before.q, 8))
+    _forged_plan_refused(stack, liar, forged, "outside the safe circle r_s = 0.15", "zmp")
+
+
+def test_a_plan_its_sender_marks_infeasible_is_refused(stack, liar):
+    plan = _goal(stack)
+    forged = msgspec.structs.replace(plan, plan_id="liar-infeasible", feasible=False, reason="waypoint 3: made up")
+    _forged_plan_refused(stack, liar, forged, "is not feasible: waypoint 3: made up", "plan-infeasible")
 
 
 @pytest.mark.parametrize("lie", ["2x", "5x", "sign-effort"])

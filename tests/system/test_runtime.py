@@ -10,7 +10,8 @@ import pytest
 from glovebox.harness import ProbePlanner, Stack, wait_for
 from wire import schema
 
-TARGET = [0.0, 1.02]  # the paper's path: 40 cm forward of the bar's start
+TARGET = [0.0, 1.02]  # the paper's path: 40 cm forward of the bar's start (3.4 cm beyond the reach)
+REACHABLE = [0.0, 0.92]  # 30 cm forward: within it
 
 
 @pytest.fixture
@@ -30,9 +31,12 @@ def _execute(stack: Stack) -> schema.Plan:
 
 
 def test_goal_preview_approve_execute_reaches_the_target(stack, scene):
-    plan = stack.goal(1, TARGET)
-    assert plan.feasible and plan.reason == "" and len(plan.waypoints) == scene.waypoints
-    assert [w.status for w in plan.waypoints] == ["solved"] * scene.waypoints
+    plan = stack.goal(1, REACHABLE)
+    assert plan.feasible and plan.reason == "" and plan.final_error <= scene.goal_tolerance and not plan.binding
+    path = int(np.ceil((REACHABLE[1] - scene.object_start[1]) / scene.waypoint_spacing - 1e-9)) + 1
+    phases = [w.phase for w in plan.waypoints]
+    assert phases[:path] == ["path"] * path and set(phases[path:]) == {"settle"} and len(phases) > path
+    assert [w.status for w in plan.waypoints] == ["solved"] * len(phases)
     assert stack.state.mode == "IDLE"
     reply = stack.approve(plan.plan_id)
     assert reply.accepted and reply.plan_id == plan.plan_id
@@ -46,21 +50,28 @@ def test_goal_preview_approve_execute_reaches_the_target(stack, scene):
     # rightly refused as stale, and the stream goes on (any other rejection fails the test)
     assert end.rejected == 0 or "stale" in end.last_reject, end.last_reject
     np.testing.assert_allclose(schema.unpack(end.q, 8), schema.unpack(plan.waypoints[-1].q, 8), atol=1e-12)
-    error = np.linalg.norm(schema.unpack(end.object, 3)[:2] - TARGET)
-    assert error <= scene.object_tolerance + 1e-6
+    # where the bridge's own model puts the bar: at the supervisor's target
+    assert np.linalg.norm(schema.unpack(end.object, 3)[:2] - REACHABLE) <= scene.goal_tolerance
     assert np.linalg.norm(schema.unpack(end.gamma, 4)) > 10.0  # it leans on the ports at the far end
 
 
-def test_stale_unknown_and_infeasible_plans_are_refused(stack):
+def test_a_goal_beyond_the_reach_is_a_safe_plan_that_says_how_short_it_ends(stack, scene):
+    plan = stack.goal(1, TARGET)
+    assert plan.feasible and plan.reason == ""
+    assert 0.02 < plan.final_error < scene.object_tolerance
+    closest = schema.unpack(plan.closest, 2)
+    np.testing.assert_allclose(np.linalg.norm(closest - TARGET), plan.final_error, atol=1e-9)
+    assert any("joint limit" in b or "reach" in b or "arms alone" in b for b in plan.binding), plan.binding
+    far = stack.goal(2, [0.0, 1.80])  # 1.2 m out: as near as the arms get, and still safe
+    assert far.feasible and far.final_error > 0.5 and far.binding
+
+
+def test_stale_and_unknown_plans_are_refused(stack):
     old = stack.goal(1, TARGET)
-    new = stack.goal(2, [0.0, 0.92])
+    new = stack.goal(2, REACHABLE)
     reply = stack.approve(old.plan_id)
     assert not reply.accepted and "stale" in reply.reason and new.plan_id in reply.reason
     assert not stack.approve("made-up").accepted
-    bad = stack.goal(3, [0.0, 1.80])
-    assert not bad.feasible and "waypoint" in bad.reason
-    reply = stack.approve(bad.plan_id)
-    assert not reply.accepted and "not feasible" in reply.reason
     time.sleep(0.2)
     assert stack.state.mode == "IDLE" and stack.cmds == 0
 

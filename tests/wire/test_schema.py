@@ -98,7 +98,7 @@ def test_the_largest_legal_message_fits_zenohs_limit():
     n, k, text = schema.MAX_JOINTS, schema.MAX_CONTACTS, "\U0001f600" * schema.MAX_TEXT  # four bytes a character
     z = schema.pack
     wp = schema.PlanWaypoint(
-        index=0, status="solved", reason=text, q=z(np.zeros(n)), tau=z(np.zeros(n)), gamma=z(np.zeros(k)),
+        index=0, status="solved", phase="settle", reason=text, q=z(np.zeros(n)), tau=z(np.zeros(n)), gamma=z(np.zeros(k)),
         contact_points=z(np.zeros((k, 3))), contact_forces=z(np.zeros((k, 3))), zmp=z(np.zeros(2)), fzmp=z(np.zeros(2)),
         object=z(np.zeros(3)), object_desired=z(np.zeros(2)), hands=z(np.zeros((2, 3))),
     )  # fmt: skip
@@ -106,7 +106,8 @@ def test_the_largest_legal_message_fits_zenohs_limit():
     big = schema.Plan(
         plan_id=names[0], goal_id=2**63 - 1, stamp_ns=2**63 - 1, feasible=True, reason=text, joint_names=names * n,
         contact_names=names * k, start_q=z(np.zeros(n)), start_gamma=z(np.zeros(k)), segment_s=1.0, rate_hz=1000.0,
-        waypoints=[wp] * schema.MAX_WAYPOINTS,
+        waypoints=[wp] * schema.MAX_WAYPOINTS, goal=z(np.zeros(2)), goal_tolerance=1.0, final_error=1e9, closest=z(np.zeros(2)),
+        binding=[text] * 8,
     )  # fmt: skip
     payload = schema.encode(big)
     assert schema.decode(schema.Plan, payload) == big
@@ -145,6 +146,10 @@ def _largest() -> list[schema.Message]:
             clamped=[name] * n, accepted=big, rejected=big, last_reject=text, refusals=counts,
         ),
         schema.Status(process=name, stamp_ns=big, state=name, text=text, counters=dict(list(counts.items())[:16])),
+        schema.ReachMap(
+            map_id=big, stamp_ns=big, start_q=z(np.zeros(n)), xs=z(np.zeros(64)), ys=z(np.zeros(32)),
+            verdict=z(np.zeros((64, 32))), error=z(np.zeros((64, 32))), goal_tolerance=1.0, seconds=1e9,
+        ),
     ]  # fmt: skip
 
 

@@ -1,0 +1,131 @@
+"""What holds the bar back at its closest point: the binding constraints, in words.
+
+1. Reach first. The closest point of the arms alone (the grasp and the joint limits,
+   nothing else) from where the settle ended: if it is no more than REACH_GAP
+   nearer, the bar is where the arms can take it, and the answer is "reach". This
+   has to come first: at a stretched arm the constraint qualification fails, the
+   multipliers are not unique, and they blamed the ZMP where relaxing it gains
+   nothing.
+2. Otherwise the multipliers of the settle's last solve. With its cost ≈ w_o e², a
+   row with bound b and multiplier λ gives ∂e/∂b = −λ / (2 e w_o): the first-order
+   gain of relaxing it. Each is told per a natural unit (1 cm of ZMP radius, of
+   distance to an edge or to the wall; 1 N·m of torque; 0.1 rad of joint range; a
+   tenth of a link), and those under MIN_GAIN are left out.
+
+Checked by perturbation on the closest points of the work plane: each named row,
+relaxed by its unit and the closest point solved again, gains what its multiplier
+says to first order, in the same order.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from planner.kinematics import Kinematics
+from planner.nlp import ContactNLP, Solution
+from planner.nlp.constraints import grasp_error
+from planner.nlp.problem import STEP_LIMIT
+from planner.plan import Binding
+from planner.settle import W_OBJECT
+
+#: m: a row binds when relaxing it by its unit brings the bar at least this much closer
+MIN_GAIN = 2e-4
+#: m: the bar is where the arms can take it when their own closest point is no nearer than this
+REACH_GAP = 1e-3
+#: rows that are not constraints of the world: the grasp is the task, the rest the settle's own
+SETTLE_ROWS = ("grasp", "the bar no farther from the goal", "the bar's step")
+
+
+def binding(planner, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np.ndarray) -> list[Binding]:
+    """The constraints holding the bar back at the settle's last solve (res, from θ_k = theta), by gain."""
+    robot, scene = planner.robot, planner.scene
+    ev = planner.checker.evaluate(res.q, res.gamma, goal)
+    e = max(ev.object_error, 1e-6)
+    reach, q_arms = arms_alone(planner, res.q, goal)
+    if e - reach < REACH_GAP:
+        return [Binding("reach", _reach_words(planner, q_arms, reach), 0.0, "")]
+    scale = 1.0 / (2.0 * e * W_OBJECT)
+    out = {}
+    for i, row in enumerate(nlp.row_names):
+        lam = float(res.lam_g[i])
+        if row in SETTLE_ROWS or row.startswith("complementarity"):
+            continue
+        if row.startswith("ZMP"):
+            # the row is r² − ‖ZMP − centre‖² ≥ 0: relaxing r by dr moves its bound by −2r dr
+            gain, unit = -lam * scale * 2 * scene.planning_radius * 0.01, "1 cm"
+            words = f"the ZMP at r_s − margin ({float(np.linalg.norm(ev.zmp - scene.zmp_desired)):.3f} m)"
+        elif row.startswith("torque limit"):
+            joint = row.removeprefix("torque limit ")
+            gain, unit = abs(lam) * scale, "1 N·m"
+            words = f"{joint} at its torque limit ({robot.effort_limit[robot.joint_names.index(joint)]:g} N·m)"
+        elif row.startswith("phi "):
+            gain, unit = -lam * scale * 0.01, "1 cm"
+            words = f"{_candidate(row.removeprefix('phi '))}: the forearm against the port's edge"
+        elif row.startswith("contact on link "):
+            gain, unit = abs(lam) * scale * 0.1, "0.1 of the link"
+            words = f"{_candidate(row.removeprefix('contact on link '))}: the edge at the end of the forearm"
+        elif "wall" in row:
+            gain, unit, words = abs(lam) * scale * 0.01, "1 cm", f"{row} (at y = {scene.wall_y} m)"
+        else:
+            gain, unit, words = abs(lam) * scale, "1", row
+        if gain >= MIN_GAIN and gain > out.get(row, Binding(row, words, 0.0, unit)).gain:
+            out[row] = Binding(row, words, gain, unit)
+    for j, joint in enumerate(robot.joint_names):
+        gain = abs(float(res.lam_x[j])) * scale * 0.1
+        low, high = res.q[j] <= robot.q_min[j] + 1e-6, res.q[j] >= robot.q_max[j] - 1e-6
+        if (low or high) and gain >= MIN_GAIN:
+            limit = robot.q_min[j] if low else robot.q_max[j]
+            out[f"joint {joint}"] = Binding(f"joint {joint}", f"{joint} at its joint limit ({limit:+.2f} rad)", gain, "0.1 rad")
+        elif abs(abs(res.q[j] - theta[j]) - STEP_LIMIT) < 1e-6 and gain >= MIN_GAIN:
+            out[f"step {joint}"] = Binding(f"step {joint}", f"{joint} at the step's trust region", gain, "0.1 rad")
+    if not out:
+        return [Binding("reach", _reach_words(planner, q_arms, reach), 0.0, "")]
+    return sorted(out.values(), key=lambda b: -b.gain)
+
+
+def arms_alone(planner, q: np.ndarray, goal: np.ndarray) -> tuple[float, np.ndarray]:
+    """m, the closest the arms get the bar to the goal from q, holding it, within their joint
+    limits and nothing else; and that configuration."""
+    solver, center = _arms_solver(planner)
+    robot = planner.robot
+    sol = solver(x0=q, p=np.concatenate([goal, q]), lbx=robot.q_min, ubx=robot.q_max, lbg=0.0, ubg=0.0)
+    q_arms = np.asarray(sol["x"]).ravel()
+    return float(np.linalg.norm(np.asarray(center(q_arms)).ravel() - goal)), q_arms
+
+
+def _arms_solver(planner):
+    """min ‖g − p_o(q)‖² + 1e-6‖q − q_0‖² s.t. the grasp, within the joint limits: IPOPT, built once."""
+    cache = planner.__dict__.setdefault("_terminal", {})
+    if "arms" not in cache:
+        robot, scene = planner.robot, planner.scene
+        q, p = ca.SX.sym("q", robot.nq), ca.SX.sym("p", 2 + robot.nq)
+        kin, chains = Kinematics(robot, q), planner.nlp.chains
+        center = (kin.frame(chains[0].palm).p + kin.frame(chains[1].palm).p) / 2
+        problem = {
+            "x": q,
+            "p": p,
+            "f": ca.sumsqr(center[:2] - p[:2]) + 1e-6 * ca.sumsqr(q - p[2:]),
+            "g": grasp_error(kin, chains, scene.object_length),
+        }
+        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.bound_relax_factor": 0.0}
+        cache["arms"] = (ca.nlpsol("arms", "ipopt", problem, {**opts, "ipopt.tol": 1e-10}), ca.Function("c", [q], [center[:2]]))
+    return cache["arms"]
+
+
+def _candidate(name: str) -> str:
+    """ "left_arm/left_port.right_edge" as "the left arm on the left port's right edge"."""
+    arm, edge = name.split("/")
+    port, side = edge.split(".")
+    return f"the {arm.replace('_', ' ')} on the {port.replace('_', ' ')}'s {side.replace('_', ' ')}"
+
+
+def _reach_words(planner, q: np.ndarray, reach: float) -> str:
+    robot = planner.robot
+    limits = [
+        f"{n} at its limit ({robot.q_min[j] if q[j] <= robot.q_min[j] + 1e-4 else robot.q_max[j]:+.2f} rad)"
+        for j, n in enumerate(robot.joint_names)
+        if q[j] <= robot.q_min[j] + 1e-4 or q[j] >= robot.q_max[j] - 1e-4
+    ]
+    how = "; ".join(limits) if limits else "the arms stretched out"
+    return f"reach: holding the bar, the arms alone get it no nearer than {100 * reach:.1f} cm ({how})"
