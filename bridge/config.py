@@ -26,5 +26,5 @@ class BridgeConfig:
     force_noise: float = 0.0  # simulated support-force sensor noise, N (std)
     seed: int | None = None
     fail_after: int | None = None  # simulated: the robot's interface fails at this command, and stays failed
-    stats: Path | None = None  # write every command's (seq, stamp, receipt) here on exit
+    stats: Path | None = None  # write every command's (seq, stamp, receipt wall ns, ns in the callback) here on exit
     cpus_awake: bool = True  # hold the PM QoS request that idle CPUs poll (wire.realtime)

@@ -26,6 +26,7 @@ itself (bridge.verify) and to its own monotonic clock:
 from __future__ import annotations
 
 import collections
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -121,6 +122,7 @@ class Guard:
         self.limits = limits
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
+        self._q_lo, self._q_hi = limits.q_min - 1e-9, limits.q_max + 1e-9  # rad: the limits, with rounding's slack
         self.lock = threading.RLock()
         self._mode = Mode.IDLE
         self.mode_since_ns = time.time_ns()
@@ -245,12 +247,13 @@ class Guard:
             if q_des.shape != (self.n,) or tau_ff.shape != (self.n,):
                 why = f"cmd seq {seq}: q_des {q_des.shape} and tau_ff {tau_ff.shape} must both be ({self.n},)"
                 return self._reject("shape", why)
-            if not (np.all(np.isfinite(q_des)) and np.all(np.isfinite(tau_ff)) and np.isfinite(phase)):
+            # array methods, not np.all/np.any: a few µs each of dispatch, on every command
+            if not (np.isfinite(q_des).all() and np.isfinite(tau_ff).all() and math.isfinite(phase)):
                 return self._reject("nan", f"cmd seq {seq}: NaN or infinity in q_des, tau_ff or phase")
             expected = plan.phase_of(seq)
             if abs(phase - expected) > PHASE_TOL:
                 return self._reject("phase", f"cmd seq {seq}: phase {phase:.4f}, but the plan is at {expected:.4f} at this seq")
-            if np.any(q_des < lim.q_min - 1e-9) or np.any(q_des > lim.q_max + 1e-9):
+            if (q_des < self._q_lo).any() or (q_des > self._q_hi).any():
                 j = int(np.argmax(np.maximum(lim.q_min - q_des, q_des - lim.q_max)))
                 return self._reject(
                     "joint-limit", f"cmd seq {seq}: {self.joint_names[j]} at {q_des[j]:.3f} rad is outside its limits"
@@ -270,7 +273,7 @@ class Guard:
                 return self._reject("jump", why)
             dt = max((now_ns - st.last_ns) / 1e9, 1.0 / plan.rate_hz)
             speed = step / dt
-            if np.any(speed > lim.velocity):
+            if (speed > lim.velocity).any():
                 j = int(np.argmax(speed / lim.velocity))
                 return self._reject(
                     "velocity",
@@ -278,15 +281,16 @@ class Guard:
                 )
             ref = plan.tau_at(phase)
             off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
-            if np.any(off > 0):
+            if (off > 0).any():
                 j = int(np.argmax(off))
                 return self._reject(
                     "tau",
                     f"cmd seq {seq}: tau_ff of {self.joint_names[j]} {tau_ff[j]:.2f} N·m is not the plan's Eq. 10 "
                     f"torque {ref[j]:.2f} N·m at its phase",
                 )
-            tau = np.clip(tau_ff, -lim.effort, lim.effort)
-            self.clamped = [self.joint_names[j] for j in np.flatnonzero(tau != tau_ff)]
+            over = np.abs(tau_ff) > lim.effort
+            tau = np.clip(tau_ff, -lim.effort, lim.effort) if over.any() else tau_ff
+            self.clamped = [self.joint_names[j] for j in np.flatnonzero(over)] if over.any() else []
             st.offset_ns = min(st.offset_ns, offset)
             st.start_ns = start_ns  # the first command's: a stream that runs fast drifts ahead of it, and is refused
             st.last_seq, st.last_phase, st.last_q, st.last_ns = seq, phase, q_des, now_ns

@@ -141,7 +141,7 @@ class Bridge:
     @_guarded
     def on_cmd(self, sample: zenoh.Sample) -> None:
         now = time.monotonic_ns()
-        t0 = time.perf_counter_ns()
+        t0, received = time.perf_counter_ns(), time.time_ns()  # received: for the latency figures only
         try:
             msg = schema.decode(schema.Command, payload(sample, schema.Command))
             q_des = schema.unpack(msg.q_des, self.robot.nq, "q_des", finite=False)
@@ -160,7 +160,7 @@ class Bridge:
             if d.accepted:
                 self._robot("command", self.backend.command, d.q, d.tau)
         if self._n_stats < len(self._stats):
-            self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, time.time_ns(), time.perf_counter_ns() - t0)
+            self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, received, time.perf_counter_ns() - t0)
             self._n_stats += 1
         if not d.accepted:
             self.log(f"rejected {d.reason}")

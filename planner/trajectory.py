@@ -25,12 +25,14 @@ def segment_times(qs: np.ndarray, segment_s: float) -> np.ndarray:
 
 def phase_at(t: float, durations: np.ndarray) -> float:
     """The phase (fractional path index) at time t (s), given each segment's duration."""
-    ends = np.cumsum(durations)
-    k = int(np.searchsorted(ends, t, side="right"))
-    if k >= len(durations):
-        return float(len(durations))
-    start = ends[k] - durations[k]
-    return float(k + (t - start) / durations[k])
+    # python floats, not numpy: the bridge asks this of every command, and for a dozen
+    # segments numpy's per-call overhead is most of the time (8 µs against 1.5)
+    end = 0.0
+    for k, d in enumerate(durations.tolist()):
+        start, end = end, end + d
+        if t < end:
+            return k + (t - start) / d
+    return float(len(durations))
 
 
 def interpolate(values: np.ndarray, phase: float) -> np.ndarray:
