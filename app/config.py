@@ -13,7 +13,7 @@ from wire.session import Endpoints
 class AppConfig:
     """`glovebox app`'s settings. These defaults are the product's: the CLI's flags read them here."""
 
-    endpoints: Endpoints = Endpoints.client()
+    endpoints: Endpoints = Endpoints.client("app")
     prefix: str = DEFAULT_PREFIX
     scene: str = DEFAULT_SCENE
     host: str = "127.0.0.1"  # the GUI's interface; 0.0.0.0 exposes it beyond this machine

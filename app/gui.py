@@ -21,7 +21,8 @@ import yourdfpy
 from viser.extras import ViserUrdf
 
 from app.palette import AMBER, BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
-from app.supervisor import Supervisor, Verdict, View
+from app.supervisor import Control, Supervisor, Verdict, View
+from app.users import Role
 from planner.scene import Scene
 from wire import schema
 
@@ -55,6 +56,9 @@ class Actions(Protocol):
     def approve(self, plan_id: str, digest: str, who: str) -> tuple[bool, str]: ...
     def abort(self, who: str, reason: str) -> None: ...
     def reset(self, who: str) -> None: ...
+    def record(self, text: str) -> None:
+        """An event for the session's record (who took control, an override): on `status`, and in the log."""
+        ...
 
 
 def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
@@ -116,10 +120,12 @@ class Gui:
         self._scene(urdf_path)
         self._panel()
         if not controls:  # replay: nothing to command, so nothing to press or drag
-            for handle in (self.take, self.approve, self.replan, self.abort, self.estop, self.reset, self.control, self.gizmo):
+            hidden = (self.take, self.release, self.approve, self.replan, self.abort, self.estop, self.reset, self.control)
+            for handle in (*hidden, self.gizmo):
                 handle.visible = False
+        self.controls = controls
         server.on_client_connect(self._connected)
-        server.on_client_disconnect(lambda c: sup.disconnected(str(c.client_id)))
+        server.on_client_disconnect(self._disconnected)
 
     # -- the scene ---------------------------------------------------------------------
     def _scene(self, urdf_path) -> None:
@@ -186,6 +192,8 @@ class Gui:
         self.control = g.add_markdown("")
         self.take = g.add_button("Take control", icon=viser.Icon.HAND_STOP)
         self.take.on_click(lambda e: self._take(e))
+        self.release = g.add_button("Release control", icon=viser.Icon.HAND_OFF, disabled=True)
+        self.release.on_click(lambda e: self._release(e))
         self.approve = g.add_button("Approve", color="green", icon=viser.Icon.CHECK, disabled=True)
         self.approve.on_click(self._approve)
         self.approve_note = g.add_markdown("")
@@ -223,14 +231,71 @@ class Gui:
 
     # -- callbacks (viser's thread pool): every click is checked here, not trusted -------
     def _connected(self, client: viser.ClientHandle) -> None:
-        self.sup.connected(str(client.client_id))
+        cid = str(client.client_id)
+        if self.controls:  # the browser's own line: who it is logged in as, and what that allows
+            me = self.sup.person(cid)
+            if me is None:
+                you = "You are **not logged in**: you can press Abort and E-STOP, nothing else."
+            elif me.role is Role.OBSERVER:
+                you = f"You: `{me.name}`, **observer**: you see everything, and command only Abort and E-STOP."
+            else:
+                you = f"You: `{me.name}`, supervisor."
+            client.gui.add_markdown(you, order=-1)
+        self._record(self.sup.connected(cid))
+
+    def _disconnected(self, client: viser.ClientHandle) -> None:
+        self._record(self.sup.disconnected(str(client.client_id)))
+
+    def _record(self, change: Control) -> None:
+        if change.ok and change.text:
+            self.actions.record(change.text)
 
     def _notify(self, client, title: str, body: str, color: str = "red") -> None:
         if client is not None:
             client.add_notification(title, body, auto_close_seconds=6.0, color=color)
 
     def _take(self, event) -> None:
-        self.sup.take_control(str(event.client.client_id))
+        client = event.client
+        cid = str(client.client_id)
+        out = self.sup.take_control(cid)
+        if out.ok:
+            self._record(out)
+            self._notify(client, "Control", "this browser holds control", color="green")
+            return
+        if out.holder is None:
+            self._notify(client, "Control not taken", out.text)
+            return
+        # another supervisor holds it and has not released it: an override, confirmed, naming both
+        me, holder, before = self.sup.person(cid), out.holder, self.sup.owner
+        name = me.name if me is not None else cid
+        with client.gui.add_modal(f"Take control from {holder.name}?") as modal:
+            client.gui.add_markdown(
+                f"`{holder.name}` holds control and has not released it. Taking it without their release is an "
+                f"**override**, recorded for the session as: _override: {name} took control from {holder.name}_."
+            )
+            confirm = client.gui.add_button(f"Override: take control from {holder.name}", color="red")
+            cancel = client.gui.add_button("Cancel")
+
+            @confirm.on_click
+            def _(e) -> None:
+                modal.close()
+                done = self.sup.override(str(e.client.client_id), holder)
+                if not done.ok:
+                    self._notify(e.client, "Control not taken", done.text)
+                    return
+                self._record(done)
+                self._notify(e.client, "Control", f"taken from {holder.name} (override, recorded)", color="orange")
+                previous = self.server.get_clients().get(int(before)) if before is not None else None
+                self._notify(previous, "Control taken", f"{name} took control from you (override, recorded)", color="orange")
+
+            cancel.on_click(lambda _: modal.close())
+
+    def _release(self, event) -> None:
+        out = self.sup.release_control(str(event.client.client_id))
+        if out.ok:
+            self._record(out)
+        else:
+            self._notify(event.client, "Control not released", out.text)
 
     def _released(self, event) -> None:
         if event.phase != "end":  # the goal goes out on release, not on every drag update
@@ -240,8 +305,9 @@ class Gui:
         out = self.sup.release_goal(str(client.client_id), xy)
         if isinstance(out, str):
             self._notify(client, "Target not sent", out)
-            if self.sup.goal is not None:
-                self.gizmo.position = (*self.sup.goal, self.arm_z)
+            # the gizmo is shared: put it back where the current goal is, for every browser
+            back = self.sup.goal if self.sup.goal is not None else self.scene.object_start
+            self.gizmo.position = (*back, self.arm_z)
             return
         self.actions.send_goal(out)
 
@@ -273,7 +339,7 @@ class Gui:
             cancel.on_click(lambda _: modal.close())
 
     def _send_approval(self, client, preview) -> None:
-        accepted, reason = self.actions.approve(preview.plan_id, preview.digest, f"{self.sup.who}:{client.client_id}")
+        accepted, reason = self.actions.approve(preview.plan_id, preview.digest, self.sup.who_of(str(client.client_id)))
         if accepted:
             self.sup.approved(preview.plan_id)
             self._notify(client, "Approved", f"plan {preview.plan_id} is executing", color="green")
@@ -291,7 +357,7 @@ class Gui:
 
     def _abort(self, event, kind: str) -> None:
         # for every browser, observers included: stopping is never gated
-        self.actions.abort(f"{self.sup.who}:{event.client.client_id}", kind)
+        self.actions.abort(self.sup.who_of(str(event.client.client_id)), kind)
 
     def _reset(self, event) -> None:
         client = event.client
@@ -308,7 +374,7 @@ class Gui:
             def _(e) -> None:
                 ok, why = self.sup.reset_check(str(e.client.client_id))
                 if ok:
-                    self.actions.reset(f"{self.sup.who}:{e.client.client_id}")
+                    self.actions.reset(self.sup.who_of(str(e.client.client_id)))
                 else:
                     self._notify(e.client, "Nothing reset", why)
                 modal.close()
@@ -325,6 +391,8 @@ class Gui:
         should not wait for the ghost to be drawn.
         """
         with self._lock:
+            for text in self.sup.changes():
+                self.actions.record(text)
             with self.server.atomic():
                 self._panel_state()
                 self._preview_panel()
@@ -345,6 +413,8 @@ class Gui:
         live = sup.live
         alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
         lines = [f"## {live.mode if live is not None else 'NO BRIDGE STATE'}", alive]
+        if sup.seq_warning is not None:
+            lines.append(sup.seq_warning.text(time.monotonic()))
         if view in (View.PLANNING, View.PREVIEW):
             lines.append(f"**{view.value}**: {'planning the target' if view == View.PLANNING else 'a preview to review'}")
         outcome = sup.outcome()
@@ -362,8 +432,9 @@ class Gui:
         if sup.last_status:
             lines.append(f"_{sup.last_status}_")
         self.status.content = "\n\n".join(lines)
-        self.control.content = f"Control: {'browser ' + sup.owner if sup.owner else 'nobody'}"
+        self.control.content = f"Control: {sup.holder_text()}"
         owner = sup.owner or ""
+        self.release.disabled = sup.owner is None
         self.approve.disabled = not sup.approve_check(owner)[0]
         self.approve_note.content = f"**Ends short:** {sup.confirm_text()}" if sup.verdict() == Verdict.SHORT else ""
         self.replan.disabled = not sup.replan_check(owner)[0]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from app.errors import AppError
 from app.gui import Gui
-from app.service import start_server
+from app.login import serve
 from app.supervisor import Supervisor
 from planner.world import load_world
 from records import recording
@@ -39,6 +39,9 @@ class Refuse:
         pass
 
     def reset(self, who: str) -> None:
+        pass
+
+    def record(self, text: str) -> None:
         pass
 
 
@@ -115,7 +118,7 @@ def replay(
     world = load_world(recording.scene_of(path, scene_name))
     scene, robot, candidates = world.scene, world.robot, world.candidates
     tl = Timeline(records, robot, candidates)
-    server = start_server(host, port)
+    server = serve(host, port, None)  # no login: a replay commands nothing and has no bus
     try:
         gui = Gui(server, scene, robot.urdf, candidates, robot.arm_height, tl.sup, Refuse(), controls=False)
         g = server.gui

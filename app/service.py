@@ -1,7 +1,9 @@
 """`glovebox app`: the browser supervisor, a Zenoh client of the bridge.
 
 The Zenoh callbacks only decode and store into the Supervisor; a refresh thread
-draws at REFRESH_HZ; the viser callbacks send through `ZenohActions`.
+draws at REFRESH_HZ; the viser callbacks send through `ZenohActions`. Every request
+to the GUI's port passes the login (app.login) first, with the users of
+$GLOVEBOX_HOME (app.users); each browser's clicks are its user's.
 """
 
 from __future__ import annotations
@@ -10,19 +12,21 @@ import threading
 import time
 from contextlib import ExitStack
 
-import viser
 import zenoh
 
 from app.config import AppConfig
 from app.gui import Gui
+from app.login import Gate, serve
 from app.supervisor import Supervisor
+from app.users import Users
 from planner.errors import PlannerError
 from planner.world import load_world
 from wire import schema
-from wire.errors import SessionError, WireError
+from wire.errors import WireError
+from wire.home import home
 from wire.keys import Keys
 from wire.log import Log
-from wire.session import check_free, encoding, open_session, payload
+from wire.session import encoding, open_session, payload
 
 REFRESH_HZ = 25.0
 APPROVE_TIMEOUT_S = 2.0
@@ -31,9 +35,10 @@ APPROVE_TIMEOUT_S = 2.0
 class ZenohActions:
     """What the GUI sends, over the app's one session."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, owned: ExitStack):
-        self.session, self.keys = session, keys
+    def __init__(self, session: zenoh.Session, keys: Keys, owned: ExitStack, log: Log):
+        self.session, self.keys, self.log = session, keys, log
         self.goal_pub = owned.enter_context(session.declare_publisher(keys.goal, encoding=encoding(schema.Goal)))
+        self.status_pub = owned.enter_context(session.declare_publisher(keys.status, encoding=encoding(schema.Status)))
         self.abort_pub = owned.enter_context(
             session.declare_publisher(
                 keys.abort,
@@ -66,15 +71,10 @@ class ZenohActions:
     def reset(self, who: str) -> None:
         self.session.put(self.keys.reset, schema.encode(schema.Reset(stamp_ns=time.time_ns(), who=who)))
 
-
-def start_server(host: str, port: int) -> viser.ViserServer:
-    """A viser server on exactly host:port; viser would silently take the next free port."""
-    check_free(f"tcp/{host}:{port}")
-    server = viser.ViserServer(host=host, port=port, verbose=False)
-    if server.get_port() != port:
-        server.stop()
-        raise SessionError(f"cannot serve the GUI on {host}:{port}: the port is taken; choose another with --port")
-    return server
+    def record(self, text: str) -> None:
+        """An event of the GUI (control taken, released, overridden) on `status`, as the app, and in its log."""
+        self.log(text)
+        self.status_pub.put(schema.encode(schema.Status(process="app", stamp_ns=time.time_ns(), state="CONTROL", text=text)))
 
 
 class App:
@@ -84,9 +84,11 @@ class App:
         self.world = load_world(cfg.scene)
         self.scene, self.robot, self.candidates = self.world.scene, self.world.robot, self.world.candidates
         robot = self.robot
-        self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit)
-        self.dirty = threading.Event()
         self.log = Log("app")
+        self.users = Users(home())
+        self.gate = Gate(self.users, self.log)
+        self.sup = Supervisor(robot.joint_names, [c.arm for c in self.candidates], robot.effort_limit, people=self.gate.person)
+        self.dirty = threading.Event()
 
     def _store(self, cls, into):
         """A callback that decodes and stores; it never raises into Zenoh, whatever arrives."""
@@ -112,11 +114,16 @@ class App:
     def run(self, stop: threading.Event) -> None:
         k = self.keys
         with ExitStack() as owned:
-            server = start_server(self.cfg.host, self.cfg.port)
+            if not self.users.list():
+                self.log(
+                    f"no users in {self.users.path}: nobody can log in to the GUI. Make one with "
+                    "`glovebox users add NAME --role supervisor` (`glovebox up` makes the first on its first run)"
+                )
+            server = serve(self.cfg.host, self.cfg.port, self.gate)
             owned.callback(server.stop)
             session = owned.enter_context(open_session(self.cfg.endpoints))
             declare = owned.enter_context
-            actions = ZenohActions(session, k, owned)
+            actions = ZenohActions(session, k, owned, self.log)
             gui = Gui(server, self.scene, self.robot.urdf, self.candidates, self.robot.arm_height, self.sup, actions)
             declare(session.declare_subscriber(k.state, self._store(schema.State, lambda m, _: self.sup.on_state(m))))
             declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))

@@ -4,10 +4,22 @@ The GUI calls these methods from its callbacks and draws what they return; the
 service feeds in the messages. The server re-checks every click here, because a
 button's `disabled` is only enforced in the browser.
 
-- One browser holds control at a time; "Take control" moves it. Only the holder
-  sends goals, approves and resets. Abort and E-stop are for everyone.
+- Every browser is a logged-in user (app.users), as `people(client)` says at each
+  click: a supervisor or an observer. A browser whose login ended is nobody, and
+  commands nothing but Abort and E-STOP.
+- One browser holds control at a time. Only the holder sends goals, approves,
+  replans and resets. Abort and E-STOP are for every browser, always.
+- Control: a supervisor's browser takes it on connecting when nobody holds it (the
+  one-supervisor case needs no extra click); an observer's never does. "Take control"
+  moves it to another supervisor's browser when nobody holds it, or another browser
+  of the same user holds it; from another supervisor it takes that supervisor's
+  "Release control", or an override, which the GUI confirms and records on `status`
+  ("override: B took control from A"). A holder whose login ended holds nothing.
 - Approve is allowed only for a feasible preview of the current goal, with the
   bridge alive and idle (or holding).
+- A `state` whose `seq` is not above the last one shown is not shown: it is flagged
+  (a second publisher on `state`, or a bridge replaying). A restarted bridge starts
+  again at 0, so the count starts again when the bridge's liveliness token comes back.
 """
 
 from __future__ import annotations
@@ -16,11 +28,13 @@ import enum
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from app import palette
+from app.users import Role, User
 from wire import schema
 from wire.schema import MOVING, STOPPED, Mode
 
@@ -176,6 +190,42 @@ class Live:
         )
 
 
+#: who a browser (by client id) is logged in as, now; None for nobody
+People = Callable[[str], User | None]
+
+
+@dataclass(frozen=True)
+class Control:
+    """The answer to a control request."""
+
+    ok: bool
+    #: done: the event, in words, for `status` and the log ("" for nothing to record); refused: why
+    text: str
+    #: refused because this other supervisor holds control: an override (confirmed) may take it
+    holder: User | None = None
+
+
+@dataclass(frozen=True)
+class SeqWarning:
+    """States not shown because their seq did not go up: how many, and the last of them."""
+
+    count: int
+    seq: int  # the last refused state's
+    after: int  # the seq shown before it
+    at: float  # monotonic s
+
+    def text(self, now: float) -> str:
+        how = "repeats" if self.seq == self.after else "goes backwards from"
+        return (
+            f"**{self.count} bridge state(s) not shown**: seq {self.seq} {how} seq {self.after} "
+            f"({now - self.at:.0f} s ago). Another publisher on `state`?"
+        )
+
+
+def _nobody(_client: str) -> User | None:
+    return None
+
+
 class Supervisor:
     def __init__(
         self,
@@ -184,14 +234,21 @@ class Supervisor:
         effort_limit: np.ndarray,
         who: str = "app",
         plot_period: float = PLOT_PERIOD_S,
+        people: People = _nobody,
     ):
         self.n, self.k = len(joint_names), len(contact_arms)
         self.arms = sorted(set(contact_arms), key=contact_arms.index)
         self.contact_arms = contact_arms
         self.effort_limit = np.asarray(effort_limit, float)
-        self.who = who
+        self.who = who  # the process: the `who` of a browser that is nobody (its Abort still goes out)
+        self.people = people
         self.lock = threading.RLock()
-        self.owner: str | None = None
+        self.owner: str | None = None  # the browser (client id) holding control
+        self.holder: User | None = None  # its user, when it took control
+        self.browsers: list[str] = []  # connected, the oldest first
+        self.ended: list[str] = []  # control changes no click made (a holder's login ended), to record
+        self.last_seq: int | None = None  # of the last state shown
+        self.seq_warning: SeqWarning | None = None
         self.goal_id = 0
         self.goal: np.ndarray | None = None
         self.planning = False
@@ -207,32 +264,127 @@ class Supervisor:
         self.plot_period = plot_period
         self._t0 = time.monotonic()
 
-    # -- control ---------------------------------------------------------------
-    def connected(self, client: str) -> None:
-        with self.lock:
-            if self.owner is None:
-                self.owner = client
+    # -- who, and control -------------------------------------------------------------
+    def person(self, client: str) -> User | None:
+        """Who this browser is logged in as now (checked at every click, not remembered)."""
+        return self.people(client)
 
-    def disconnected(self, client: str) -> None:
-        with self.lock:
-            if self.owner == client:
-                self.owner = None
+    def who_of(self, client: str) -> str:
+        """The name a browser's messages carry as `who`: its user's; `<process>:<client>` for nobody."""
+        me = self.person(client)
+        return me.name if me is not None else f"{self.who}:{client}"
 
-    def take_control(self, client: str) -> None:
-        with self.lock:
-            self.owner = client
+    def _active_holder(self) -> User | None:
+        """The holder, while its browser is still logged in as a supervisor; else nobody holds control."""
+        if self.owner is None:
+            return None
+        now = self.person(self.owner)
+        if now is None or now.role is not Role.SUPERVISOR:
+            name = self.holder.name if self.holder else f"browser {self.owner}"
+            self.ended.append(f"control: {name}'s login ended (expired, or the user was removed): nobody holds control")
+            self.owner = self.holder = None
+            return None
+        return self.holder
 
-    def _refuse_observer(self, client: str) -> str:
+    def changes(self) -> list[str]:
+        """The control changes since the last call that no click made, for the record."""
+        with self.lock:
+            out, self.ended = self.ended, []
+            return out
+
+    def holder_text(self) -> str:
+        with self.lock:
+            holder = self._active_holder()
+            return "nobody" if holder is None else f"{holder.name} (browser {self.owner})"
+
+    def connected(self, client: str) -> Control:
+        """A browser connected: a supervisor's takes control when nobody holds it."""
+        with self.lock:
+            if client not in self.browsers:
+                self.browsers.append(client)
+            me = self.person(client)
+            if me is None or me.role is not Role.SUPERVISOR or self._active_holder() is not None:
+                return Control(False, "")
+            self.owner, self.holder = client, me
+            return Control(True, f"control: {me.name} took control (browser {client}; nobody held it)")
+
+    def disconnected(self, client: str) -> Control:
+        """A browser closed. The holder's control passes to its user's newest other browser, if one is
+        connected: a reload opens the new page before the old one closes, and must not drop control."""
+        with self.lock:
+            if client in self.browsers:
+                self.browsers.remove(client)
+            if self.owner != client:
+                return Control(False, "")
+            name = self.holder.name if self.holder else f"browser {client}"
+            for other in reversed(self.browsers):
+                them = self.person(other)
+                if them is not None and them.role is Role.SUPERVISOR and them.name == name:
+                    self.owner, self.holder = other, them
+                    return Control(True, f"control: {name}'s browser {client} closed: {name}'s browser {other} holds control")
+            self.owner = self.holder = None
+            return Control(True, f"control: {name}'s browser {client} closed: nobody holds control")
+
+    def _may_take(self, client: str) -> tuple[User | None, str]:
+        """The user taking control, or why this browser may not."""
+        me = self.person(client)
+        if me is None:
+            return None, "this browser's login ended (expired, or its user was removed): open a new login link"
+        if me.role is not Role.SUPERVISOR:
+            return None, f"{me.name} is an observer: observers command nothing but Abort and E-STOP"
+        if self.owner == client:
+            return None, f"{me.name} holds control already"
+        return me, ""
+
+    def take_control(self, client: str) -> Control:
+        """Control to this browser, when its user may have it without an override."""
+        with self.lock:
+            me, why = self._may_take(client)
+            if me is None:
+                return Control(False, why)
+            holder = self._active_holder()
+            if holder is not None and holder.name != me.name:
+                return Control(False, f"{holder.name} holds control: ask {holder.name} to release it, or override", holder=holder)
+            self.owner, self.holder = client, me
+            return Control(True, f"control: {me.name} took control (browser {client})")
+
+    def override(self, client: str, holder: User) -> Control:
+        """Control to this browser from `holder` (the supervisor the confirmation named), without their release."""
+        with self.lock:
+            me, why = self._may_take(client)
+            if me is None:
+                return Control(False, why)
+            now = self._active_holder()
+            if now != holder:
+                shown = "nobody" if now is None else now.name
+                return Control(False, f"control is no longer {holder.name}'s ({shown} holds it): look again")
+            self.owner, self.holder = client, me
+            return Control(True, f"override: {me.name} took control from {holder.name} (browser {client})")
+
+    def release_control(self, client: str) -> Control:
+        with self.lock:
+            if self.owner != client:
+                return Control(False, f"this browser does not hold control ({self.holder_text()} holds it)")
+            name = self.holder.name if self.holder else f"browser {client}"
+            self.owner = self.holder = None
+            return Control(True, f"control: {name} released control")
+
+    def _may_not_command(self, client: str) -> str:
+        """Why this browser may not command (goals, approve, replan, reset); "" when it may."""
+        me = self.person(client)
+        if me is None:
+            return "this browser's login ended (expired, or its user was removed): open a new login link"
+        if me.role is not Role.SUPERVISOR:
+            return f"{me.name} is an observer: observers command nothing but Abort and E-STOP"
         if self.owner != client:
-            holder = "nobody" if self.owner is None else f"browser {self.owner}"
-            return f"this browser is an observer ({holder} holds control): press Take control first"
+            return f"{me.name} does not hold control ({self.holder_text()} holds it): press Take control first"
         return ""
 
     # -- goals, previews, approval ---------------------------------------------------
     def release_goal(self, client: str, xy) -> schema.Goal | str:
         """The Goal to send for a gizmo released at xy, or why none is sent."""
         with self.lock:
-            refused = self._refuse_observer(client)
+            refused = self._may_not_command(client)
             if refused:
                 return refused
             xy = np.asarray(xy, float).ravel()
@@ -242,7 +394,7 @@ class Supervisor:
                 return "a plan is executing: wait for it, or abort it, before setting a new target"
             self.goal_id += 1
             self.goal, self.planning, self.preview = xy, True, None
-            return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=f"{self.who}:{client}")
+            return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=self.who_of(client))
 
     def replan(self, client: str) -> schema.Goal | str:
         """The current goal again, as a new goal, planned from where the robot is now (after an abort, a hold, a reset)."""
@@ -255,7 +407,7 @@ class Supervisor:
 
     def replan_check(self, client: str) -> tuple[bool, str]:
         with self.lock:
-            refused = self._refuse_observer(client)
+            refused = self._may_not_command(client)
             if refused or self.goal is None or self.planning:
                 return False, refused or "nothing to replan"
             if self.live is None or self.live.mode in MOVING or self.live.mode in schema.LATCHED:
@@ -274,7 +426,7 @@ class Supervisor:
     def approve_check(self, client: str) -> tuple[bool, str]:
         """May this browser approve now? (enabled state of the button, and the server's own check)"""
         with self.lock:
-            refused = self._refuse_observer(client)
+            refused = self._may_not_command(client)
             if refused:
                 return False, refused
             if not self.alive["bridge"]:
@@ -300,7 +452,7 @@ class Supervisor:
 
     def reset_check(self, client: str) -> tuple[bool, str]:
         with self.lock:
-            refused = self._refuse_observer(client)
+            refused = self._may_not_command(client)
             if refused:
                 return False, refused
             if self.live is None or self.live.mode not in STOPPED:
@@ -346,8 +498,9 @@ class Supervisor:
             return "; ".join(failed) or p.reason
 
     # -- live state ------------------------------------------------------------------
-    def on_state(self, st: schema.State) -> None:
-        live = Live.of(st, self.n, self.k)
+    def on_state(self, st: schema.State) -> bool:
+        """Take the bridge's state; False (and a warning, not drawn) when its seq does not go up."""
+        live = Live.of(st, self.n, self.k)  # first: a state that does not decode changes nothing, its seq included
         t = time.monotonic() - self._t0
         per_arm = [
             float(sum(np.linalg.norm(f) for f, a in zip(live.contact_forces, self.contact_arms) if a == arm)) for arm in self.arms
@@ -355,6 +508,12 @@ class Supervisor:
         use = float(np.max(np.abs(live.tau) / self.effort_limit))
         norm = float(np.linalg.norm(live.tau))
         with self.lock:
+            if self.last_seq is not None and st.seq <= self.last_seq:
+                # the bridge counts up from 0 and never repeats one: this came from another sender, or is old
+                count = self.seq_warning.count + 1 if self.seq_warning else 1
+                self.seq_warning = SeqWarning(count, st.seq, self.last_seq, time.monotonic())
+                return False
+            self.last_seq = st.seq
             was, self.live = self.live, live
             if live.mode in MOVING and live.plan_id == self.approved_id:
                 self.executing_id = live.plan_id
@@ -362,13 +521,17 @@ class Supervisor:
                 # the approved plan ran to its end: done, and its ghost stops
                 self.done, self.executing_id = (self.executing_id, live.object[:2]), ""
             if self.history and t - self.history[-1][0] < self.plot_period:
-                return
+                return True
             self.history.append((t, *per_arm, norm, norm / use if use > 0 else np.nan, live.zmp_distance))
             while self.history and self.history[0][0] < t - HISTORY_S:
                 self.history.popleft()
+            return True
 
     def on_alive(self, process: str, alive: bool) -> None:
         with self.lock:
+            if process == "bridge" and alive and not self.alive["bridge"]:
+                # a bridge (re)started: its seq starts again at 0
+                self.last_seq, self.seq_warning = None, None
             if process in self.alive:
                 self.alive[process] = alive
 

@@ -16,9 +16,7 @@
 from __future__ import annotations
 
 import argparse
-import signal
-import subprocess
-import sys
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -28,9 +26,9 @@ import zstandard
 
 from app.gui import GIZMO_SCALE
 from benchmarks.markdown import write_section
-from glovebox.harness import FLAGS, REPO, VIEW, chromium, drag, free_port, goto, pixel, try_open, wait_for
+from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, pixel, up_login, wait_for
 from planner.world import load_world
-from wire.keys import Keys
+from planner_service.config import PlannerConfig
 
 WATCH = """() => {
   window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0;
@@ -58,21 +56,20 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
 
     world = load_world("paper")
     scene, z, off = world.scene, world.robot.arm_height, GIZMO_SCALE / 4
-    port = free_port()
-    cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(port)]
-    cmd += ["--recordings", str(tmp)]
-    log = open(tmp / f"up-{solver}.log", "w")
-    proc = subprocess.Popen(
-        [*cmd, "--solver", solver, "--prefix", f"bench/{solver}"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT
-    )
-    prefix, router = f"bench/{solver}", cmd[cmd.index("--router") + 1]
+    run_dir = tmp / f"{solver}-{time.monotonic_ns()}"  # a first run of `glovebox up`: its own $GLOVEBOX_HOME
+    run_dir.mkdir()
+    # the product's segment time and watchdog; the stack's mTLS bus, as `glovebox up` runs it
+    stack = Stack(run_dir, segment_time=PlannerConfig().segment_s, watchdog_ms=None, up=("--solver", solver))
+    port = stack.gui_port
     parts = []
     stamps = {"goal": [], "plan": []}
     try:
-        session = wait_for(lambda: try_open(router), 60, "the router")
-        keys = Keys(prefix)
         for name in stamps:
-            session.declare_subscriber(getattr(keys, name), lambda _s, name=name: stamps[name].append(time.time() * 1e3))
+            stack.owned.enter_context(
+                stack.session.declare_subscriber(
+                    getattr(stack.keys, name), lambda _s, name=name: stamps[name].append(time.time() * 1e3)
+                )
+            )
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
             page = browser.new_page(viewport=VIEW)
@@ -83,7 +80,9 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
                     frames.append(time.monotonic())
 
             page.on("websocket", lambda ws: ws.on("framereceived", on_frame))
-            wait_for(lambda: goto(page, f"http://127.0.0.1:{port}/{query}"), 60, "the GUI")
+            log_in(page, up_login(stack.logs["up"]))  # the first supervisor's URL; its cookie, then the page asked for
+            if query:
+                wait_for(lambda: goto(page, f"http://127.0.0.1:{port}/{query}"), 60, "the GUI")
             page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
             time.sleep(1.5)
             page.evaluate(WATCH)
@@ -101,7 +100,13 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
                 time.sleep(0.3)
             # execute the last preview and count the live updates the page shows
             page.get_by_role("button", name="Approve").click()
-            page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+            # the paper path's end is beyond the reach: approving a plan that ends short takes its confirmation
+            confirm = page.get_by_role("button", name=re.compile(r"Approve, \d+\.\d cm short"))
+            executing = page.get_by_text("EXECUTING", exact=True)
+            wait_for(lambda: confirm.is_visible() or executing.is_visible(), 10, "the confirmation, or the execution")
+            if confirm.is_visible():
+                confirm.click()
+            executing.wait_for(timeout=10_000)
             (n0, f0), t0 = page.evaluate("[window.__live.length, window.__frames]"), time.monotonic()
             time.sleep(3.0)
             n1, f1 = page.evaluate("[window.__live.length, window.__frames]")
@@ -109,11 +114,8 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
             live, fps = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
             ws_hz = sum(t0 <= t <= t1 for t in frames) / (t1 - t0)
             browser.close()
-        session.close()
     finally:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(10)
-        log.close()
+        stack.close()
     return {
         "solver": solver,
         "query": query,

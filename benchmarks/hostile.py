@@ -57,7 +57,7 @@ def flood(router: str, prefix: str, seconds: float) -> None:
     """The hostile client: its own process, as an attacker's would be."""
     items = garbage(prefix)
     big = b"\0" * (10 << 20)
-    with open_session(Endpoints.client(router)) as s:
+    with open_session(Endpoints.client("planner", router, secure=False)) as s:
         t0, dt, i = time.perf_counter(), 1.0 / FLOOD_HZ, 0
         next_big = t0
         while time.perf_counter() - t0 < seconds:
@@ -76,7 +76,10 @@ def flood(router: str, prefix: str, seconds: float) -> None:
 
 def run(tmp: Path, seconds: float, hostile: bool) -> dict:
     stats = tmp / f"stats-{hostile}-{time.monotonic_ns()}.npy"
-    stack = Stack(tmp, segment_time=seconds / SEGMENTS, bridge_args=["--stats", str(stats)], planner_args=["--rate", "1000"])
+    # plain tcp: the flood must reach the bridge, as it would from a process holding a certificate
+    stack = Stack(
+        tmp, secure=False, segment_time=seconds / SEGMENTS, bridge_args=["--stats", str(stats)], planner_args=["--rate", "1000"]
+    )
     flooder = None
     try:
         plan = stack.goal(1, TARGET)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.markdown import write_section
-from glovebox.harness import FLAGS, VIEW, Stack, chromium, free_port, goto, wait_for
+from glovebox.harness import FLAGS, VIEW, Stack, chromium, free_port, log_in, new_login, wait_for
 from wire import schema
 
 TARGET = [0.0, 1.02]
@@ -37,14 +37,15 @@ SEGMENTS = 8  # the paper path's
 
 
 @contextmanager
-def browser_on(port: int):
-    """A headless Chromium showing the GUI for the whole block: the GUI's load on the machine."""
+def browser_on(port: int, home: Path):
+    """A headless Chromium showing the GUI for the whole block: the GUI's load on the machine.
+    It logs in as an observer made in `home` (the app's $GLOVEBOX_HOME): it watches, as a second screen would."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
         page = browser.new_page(viewport=VIEW)
-        wait_for(lambda: goto(page, f"http://127.0.0.1:{port}"), 60, "the GUI")
+        log_in(page, new_login(home, port, f"bench{time.monotonic_ns()}", "observer"))
         page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
         try:
             yield page
@@ -52,7 +53,9 @@ def browser_on(port: int):
             browser.close()
 
 
-def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True, awake: bool = True) -> dict:
+def stream(
+    tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True, awake: bool = True, secure: bool = True
+) -> dict:
     stats = tmp / f"stats-{qos}-{rate:.0f}-{time.monotonic_ns()}.npy"
     port = free_port()
     sleep = [] if awake else ["--let-cpus-sleep"]
@@ -63,9 +66,10 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
         bridge_args=["--stats", str(stats), *sleep],
         planner_args=["--rate", str(rate), "--cmd-qos", qos, *sleep],
         app_port=port,
+        secure=secure,
     )
     try:
-        with browser_on(port) if browser else nullcontext():
+        with browser_on(port, stack.home) if browser else nullcontext():
             plan = stack.goal(1, TARGET)
             assert plan.feasible and stack.approve(plan.plan_id).accepted
             stack.wait_mode("EXECUTING")
@@ -78,7 +82,8 @@ def stream(tmp: Path, rate: float, qos: str, seconds: float, browser: bool = Tru
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
         "rate": rate,
-        "qos": qos + ("" if browser else ", no browser") + ("" if awake else ", CPUs may sleep"),
+        "qos": qos + ("" if secure else ", tcp (--insecure)") + ("" if browser else ", no browser")
+        + ("" if awake else ", CPUs may sleep"),
         "n": len(seq),
         "p50": np.median(lat),
         "p99": np.percentile(lat, 99),
@@ -134,7 +139,7 @@ def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
     out = {"abort": [], "planner SIGKILL (liveliness)": [], "planner SIGSTOP (watchdog only)": []}
     port = free_port()
     stack = Stack(tmp, segment_time=0.5, app_port=port, watchdog_ms=None)
-    with browser_on(port):
+    with browser_on(port, stack.home):
         _holds(stack, cycles, out)
     return {k: np.array(v) for k, v in out.items()}
 
@@ -177,17 +182,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="length of each stream")
     ap.add_argument("--cycles", type=int, default=10, help="repetitions of each hold event")
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of the mTLS / tcp pair (no browser)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         streams = [stream(tmp, rate, qos, args.seconds) for rate in (500.0, 1000.0) for qos in ("realtime", "default")]
-        streams.append(stream(tmp, 1000.0, "realtime", args.seconds, browser=False))
+        pairs = []  # (mTLS + ACL, tcp), no browser, interleaved: the bus's own cost, side by side
+        for _ in range(args.rounds):
+            pairs.append((stream(tmp, 1000.0, "realtime", args.seconds, browser=False),
+                          stream(tmp, 1000.0, "realtime", args.seconds, browser=False, secure=False)))  # fmt: skip
+        streams += [r for pair in pairs for r in pair]
         streams.append(stream(tmp, 1000.0, "realtime", args.seconds, awake=False))
         hold = holds(tmp, args.cycles)
     lines = [
         f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles}`, {time.strftime('%Y-%m-%d')}.",
         "",
-        "Bridge, planner and app as processes on 127.0.0.1 (bridge as router), a headless Chromium showing the",
+        "Bridge, planner and app as processes on 127.0.0.1 (bridge as router; mutual TLS with the router's access",
+        "control unless a row says tcp), a headless Chromium showing the",
         "GUI throughout (software WebGL: it takes most of a core), and a probe client decoding every state and command.",
         "Bridge per command: its time in the command callback (decode, every check of bridge.safety, the robot), on",
         "its own clock.",
@@ -220,7 +231,18 @@ def main() -> None:
     kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (watchdog only)"])
     lines += ["", f"Median ratio watchdog-only / liveliness: {stop / kill:.1f}x.", ""]
     fast = next(r for r in streams if r["rate"] == 1000.0 and r["qos"] == "realtime")
-    quiet, asleep = streams[-2], streams[-1]
+    quiet, asleep = pairs[0][0], streams[-1]
+    added = [tls["p99"] - tcp["p99"] for tls, tcp in pairs]
+    lines += [
+        f"mTLS + access control against plain tcp, 1 kHz, no browser, {args.rounds} interleaved rounds: p99 "
+        + ", ".join(f"{tls['p99']:.3f} / {tcp['p99']:.3f}" for tls, tcp in pairs)
+        + f" ms; added p99, median over rounds {np.median(added):+.3f} ms (target <= 0.05: "
+        + ("met" if np.median(added) <= 0.05 else "**not met**")
+        + "). Bridge per command p50 "
+        + ", ".join(f"{tls['busy_p50']:.3f} / {tcp['busy_p50']:.3f}" for tls, tcp in pairs)
+        + " ms.",
+        "",
+    ]
     lines += [
         f"1 kHz p99 with the browser / without: {fast['p99'] / quiet['p99']:.2f}x ({fast['p99']:.3f} / {quiet['p99']:.3f} ms).",
         f"1 kHz p99 with CPUs free to sleep (`--let-cpus-sleep`) / held awake (the default): "

@@ -7,6 +7,7 @@ planner's Options, the bridge's Rules), never written here again.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 import threading
@@ -29,7 +30,8 @@ from records.config import RecordConfig
 from records.recording import RecordingError
 from wire.errors import WireError
 from wire.keys import DEFAULT_PREFIX
-from wire.session import ROUTER, Endpoints
+from wire.pki import ROLES
+from wire.session import INSECURE_ROUTER, ROUTER, Endpoints
 
 #: every error a sub-command may raise on bad input; the CLI says it in one line and exits with 2
 ERRORS = (PlannerError, WireError, BridgeError, PlannerServiceError, AppError, RecordingError, UpError)
@@ -74,12 +76,57 @@ def _options(args) -> Options:
 
 
 def _endpoints(args, default: Endpoints) -> Endpoints:
+    """The session of a process: its config's role and mode, with the flags' endpoints, security and prefix."""
     config = Path(args.zenoh_config) if args.zenoh_config else None
     if config is not None and not config.is_file():
         raise WireError(f"--zenoh-config {config}: no such file")
-    listen = tuple(args.listen or (() if config else default.listen))
-    connect = tuple(args.connect or (() if config else default.connect))
-    return Endpoints(mode=default.mode, listen=listen, connect=connect, config_file=config)
+    secure = not args.insecure
+    if default.mode == "router":
+        base = Endpoints.router(secure=secure, prefix=args.prefix)
+    else:
+        base = Endpoints.client(default.role, secure=secure, prefix=args.prefix)
+    return dataclasses.replace(
+        base,
+        listen=tuple(args.listen or (() if config else base.listen)),
+        connect=tuple(args.connect or (() if config else base.connect)),
+        config_file=config,
+        router_names=tuple(args.router_name or ()),
+    )
+
+
+def _users(args) -> int:
+    from app.users import Users, login_url
+    from wire.home import home
+
+    users = Users(home())
+    base = args.url.rstrip("/")
+    if args.action == "add":
+        print(login_url(base, users.add(args.name, args.role)))
+        print(f"a one-time link for {args.name} ({args.role}): it logs in one browser, once", file=sys.stderr)
+    elif args.action == "login":
+        print(login_url(base, users.new_token(args.name)))
+    elif args.action == "remove":
+        users.remove(args.name)
+        print(f"removed {args.name}, with their links and logins")
+    else:
+        for user in users.list():
+            print(f"{user.name}\t{user.role}")
+    return 0
+
+
+def _credentials(args) -> int:
+    from wire import credentials, pki
+
+    if args.role == pki.ROUTER_ROLE:
+        ep = Endpoints.router(*(args.listen or ()), prefix=args.prefix)
+    else:
+        ep = Endpoints.client(args.role, *(args.connect or ()), prefix=args.prefix)
+    ep = dataclasses.replace(ep, router_names=tuple(args.router_name or ()))
+    path = credentials.write(ep, Path(args.export) if args.export else None)
+    print(path)
+    if args.export:
+        print(f"copy {args.export} to the {args.role}'s machine and set GLOVEBOX_HOME={args.export} there", file=sys.stderr)
+    return 0
 
 
 def _until_signal(run) -> int:
@@ -171,9 +218,24 @@ def _up(args) -> int:
 
 def _zenoh_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT", help="zenoh endpoint to connect to (repeatable)")
-    p.add_argument("--listen", action="append", metavar="ENDPOINT", help="zenoh endpoint to listen on (repeatable)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", help=f"zenoh endpoint to connect to (default {ROUTER})")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"zenoh endpoint to listen on (default {ROUTER})")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file; --connect/--listen override its endpoints")
+    _security_args(p)
+
+
+def _security_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help=f"plain tcp ({INSECURE_ROUTER}), no certificates, no access control: anyone who reaches it commands the robot",
+    )
+    p.add_argument(
+        "--router-name",
+        action="append",
+        metavar="NAME",
+        help="an IP or DNS name the router is dialled by, for its certificate (repeatable; its --listen hosts are added)",
+    )
 
 
 def _solver_args(p: argparse.ArgumentParser) -> None:
@@ -276,13 +338,38 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", help=RECORDED_SCENE)
     p.set_defaults(run=_report)
 
+    p = sub.add_parser("users", help="the GUI's users: add one (prints a one-time login URL), a new link, remove, list")
+    users = p.add_subparsers(dest="action", required=True)
+    for action, what in (("add", "a new user"), ("login", "a new one-time login link for a user"), ("remove", "a user")):
+        q = users.add_parser(action, help=what)
+        q.add_argument("name")
+        if action == "add":
+            q.add_argument("--role", required=True, choices=["supervisor", "observer"], help="observers command only Abort")
+        q.add_argument("--url", default=f"http://127.0.0.1:{AppConfig.port}", help="the GUI's URL (default %(default)s)")
+        q.set_defaults(run=_users)
+    users.add_parser("list", help="every user and their role").set_defaults(run=_users, url="")
+
+    p = sub.add_parser("credentials", help="print the path of a role's Zenoh config (mTLS), made on first use")
+    p.add_argument("role", choices=ROLES, help="the certificate's role: who the router's access control takes you for")
+    p.add_argument("--export", metavar="DIR", help="write the role's key material and config into DIR, for another machine")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix the router's access control names (default %(default)s)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", help=f"where the role connects (default {ROUTER})")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"bridge: where it listens (default {ROUTER})")
+    p.add_argument("--router-name", action="append", metavar="NAME", help="an IP or DNS name the router is dialled by")
+    p.set_defaults(run=_credentials)
+
     p = sub.add_parser("up", help="start bridge, planner and GUI on 127.0.0.1; Ctrl-C stops them all")
     _solver_args(p)
     _bridge_args(p)
     _planner_args(p)
     _realtime_args(p)
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
-    p.add_argument("--router", default=ROUTER, help="the bridge's router endpoint (default %(default)s)")
+    p.add_argument("--router", help=f"the bridge's router endpoint (default {ROUTER}, or {INSECURE_ROUTER} with --insecure)")
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="plain tcp, no certificates, no access control: anyone who reaches the router commands the robot",
+    )
     _gui_args(p, host=False)
     p.add_argument("--no-record", action="store_true", help="do not record the session")
     p.add_argument(

@@ -10,6 +10,7 @@ It stands on the processes' own modules and on the wire; nothing of the product 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -28,7 +29,7 @@ import pinocchio as pin
 import zenoh
 
 from app.gui import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION
-from wire import schema
+from wire import pki, schema
 from wire.errors import WireError
 from wire.keys import Keys
 from wire.schema import MOVING
@@ -71,10 +72,15 @@ def wait_for(condition, timeout: float, what: str):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
-def try_open(router: str):
+def client(router: str, role: str = "app", home: Path | None = None) -> Endpoints:
+    """A client of router as `role`: mTLS with the credentials in `home` for a tls/ router, plain for tcp/."""
+    return dataclasses.replace(Endpoints.client(role, router, secure=router.startswith("tls/")), home=home)
+
+
+def try_open(router: str, role: str = "app", home: Path | None = None):
     """A client session on router, or None while it is not up yet."""
     try:
-        return open_session(Endpoints("client", connect=(router,)))
+        return open_session(client(router, role, home))
     except Exception:
         return None
 
@@ -138,15 +144,27 @@ class Stack:
         watchdog_ms: float | None = TEST_WATCHDOG_MS,
         up: tuple[str, ...] | None = None,
         bridge_env: dict[str, str] | None = None,
+        secure: bool = True,
     ):
-        """The processes one by one; or, with `up` (its extra flags), `glovebox up` starting them all."""
+        """The processes one by one; or, with `up` (its extra flags), `glovebox up` starting them all.
+
+        `secure`: mTLS and the router's access control, as in the product, with a CA and
+        credentials of the stack's own in tmp/home ($GLOVEBOX_HOME of every child); False:
+        plain tcp (--insecure), for tests of what the bridge refuses by itself.
+        """
         self.port = free_port()
-        self.router = f"tcp/127.0.0.1:{self.port}"
+        self.secure = secure
+        self.router = f"{'tls' if secure else 'tcp'}/127.0.0.1:{self.port}"
+        self.home = tmp / "home"
+        self.home.mkdir(mode=0o700, exist_ok=True)
+        if secure:
+            pki.ensure(self.home)  # here, before the children: they find it made
         self.prefix = f"test/{uuid.uuid4().hex[:8]}"
         self.keys = Keys(self.prefix)
         self.tmp = tmp
         self.procs: dict[str, subprocess.Popen] = {}
         self.owned = ExitStack()  # the probe session and what it declares, closed by close()
+        self.roles: dict[str, zenoh.Session] = {}  # sessions of other roles (as_role)
         self.logs: dict[str, Path] = {}
         self.lock = threading.Lock()
         self.states: list[schema.State] = []
@@ -186,17 +204,23 @@ class Stack:
 
     def start(self, name: str, args: list[str], env: dict[str, str] | None = None) -> None:
         self.logs[name] = self.tmp / f"{name}.log"
+        if not self.secure and args[0] in ("bridge", "planner", "app", "record", "up"):
+            args = [*args, "--insecure"]
         with open(self.logs[name], "w") as log:
-            env = dict(os.environ, PYTHONUNBUFFERED="1", **(env or {}))
+            env = dict(os.environ, PYTHONUNBUFFERED="1", GLOVEBOX_HOME=str(self.home), **(env or {}))
             cmd = [sys.executable, "-m", "glovebox.cli", *args]
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env)
 
     def log(self, name: str) -> str:
         return self.logs[name].read_text()
 
+    def endpoints(self, role: str) -> Endpoints:
+        """A client session of this stack's bus as `role`."""
+        return client(self.router, role, self.home)
+
     def _connect(self):
         try:
-            return open_session(Endpoints("client", connect=(self.router,)))
+            return open_session(self.endpoints("app"))  # it puts goals, approves and aborts: the app's rights
         except Exception:
             first = next(iter(self.procs))
             if self.procs[first].poll() is not None:
@@ -243,9 +267,18 @@ class Stack:
     def q(self) -> np.ndarray:
         return np.frombuffer(self.state.q, dtype="<f8").copy()
 
-    def put(self, key: str, msg_or_bytes) -> None:
+    def put(self, key: str, msg_or_bytes, role: str = "app") -> None:
+        """Put as `role`: the probe's own session is the app's; another role's is opened on first use."""
         payload = msg_or_bytes if isinstance(msg_or_bytes, bytes) else schema.encode(msg_or_bytes)
-        self.session.put(key, payload)
+        self.as_role(role).put(key, payload)
+
+    def as_role(self, role: str) -> zenoh.Session:
+        """A session of the stack's bus with `role`'s certificate (the probe's for the app), closed by close()."""
+        if role == "app":
+            return self.session
+        if role not in self.roles:
+            self.roles[role] = self.owned.enter_context(open_session(self.endpoints(role)))
+        return self.roles[role]
 
     def goal(self, goal_id: int, target) -> schema.Plan:
         n = len(self.plans)
@@ -342,11 +375,11 @@ class Liar:
     processes send (the latest plan, the latest command), forges the stream's next command as the
     planner would send it (ProbePlanner), and changes in it what it is told to."""
 
-    def __init__(self, stack: Stack, world):
+    def __init__(self, stack: Stack, world, role: str = "planner"):
         self.keys = stack.keys
         self.probe = ProbePlanner(world)
         self.owned = ExitStack()
-        self.session = self.owned.enter_context(open_session(Endpoints.client(stack.router)))
+        self.session = self.owned.enter_context(open_session(stack.endpoints(role)))
         self.lock = threading.Lock()
         self.sent: set[bytes] = set()
         self.cmd: schema.Command | None = None
@@ -394,3 +427,41 @@ class Liar:
 
     def close(self) -> None:
         self.owned.close()
+
+
+# -- GUI logins (app.users, app.login), for the browser tests and benchmarks ---------------------
+# Added with the GUI's logins, apart from the rest; imports are local so the module's head is untouched.
+
+#: what `glovebox up` prints on its first run: the first supervisor's one-time login URL
+UP_LOGIN = r"^glovebox: log in at (\S+)$"
+
+
+def new_login(home: Path, port: int, name: str, role: str = "supervisor") -> str:
+    """A new GUI user in `home` (the app's $GLOVEBOX_HOME), and its one-time login URL for the GUI on 127.0.0.1:port."""
+    from app.users import Users, login_url
+
+    return login_url(f"http://127.0.0.1:{port}", Users(home).add(name, role))
+
+
+def up_login(log: Path, timeout: float = 60.0) -> str:
+    """The first supervisor's login URL, as `glovebox up` printed it into its log."""
+    import re
+
+    found = wait_for(lambda: re.search(UP_LOGIN, log.read_text(), re.M), timeout, f"`glovebox: log in at <URL>` in {log}")
+    return found.group(1)
+
+
+def log_in(page, url: str, timeout: float = 60.0) -> None:
+    """Open a login URL in a Playwright page, again while the GUI is not up yet; AssertionError with
+    the page's words when the login is refused. (Opening a used link again is harmless: the page's
+    cookie is already set by then, and the GUI sends a logged-in browser on to its page.)"""
+
+    def attempt():
+        try:
+            return page.goto(url, timeout=5_000)
+        except Exception:
+            return None
+
+    response = wait_for(attempt, timeout, f"the GUI at {url}")
+    if response.status != 200:
+        raise AssertionError(f"login refused (HTTP {response.status}): {page.inner_text('body')}")

@@ -23,7 +23,9 @@ import threading
 import time
 
 from glovebox.errors import UpError
-from wire.session import check_free, tcp_port
+from wire import pki
+from wire.home import home
+from wire.session import INSECURE_ROUTER, ROUTER, check_free, host_port
 
 STOP_S = 1.5
 READY_S = 60.0
@@ -45,7 +47,7 @@ def _forward(args, names: list[str]) -> list[str]:
 
 
 def _wait_listening(endpoint: str, proc: subprocess.Popen, timeout: float) -> None:
-    host, port = tcp_port(endpoint)
+    host, port = host_port(endpoint)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if proc.poll() is not None:
@@ -71,17 +73,21 @@ def stop_all(procs: dict[str, subprocess.Popen]) -> None:
 
 
 def up(args) -> int:
-    check_free(args.router)
+    router = args.router or (INSECURE_ROUTER if args.insecure else ROUTER)
+    check_free(router)
     check_free(f"tcp/127.0.0.1:{args.port}")
+    if not args.insecure:
+        pki.ensure()  # here, once: the children then find their credentials made
     solver = _forward(args, ["scene", "solver", "balance", "no_torque_limits"])
     base = [sys.executable, "-m", "glovebox.cli"]
-    bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", args.router]
+    secure = _forward(args, ["insecure"])
+    bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", router, *secure]
     bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "backend", "bar_mass", "q_noise", "force_noise", "seed"]
     bridge_flags += ["fail_after", "stats"]
     bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
-    planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", args.router]
+    planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", router, *secure]
     planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])
-    app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", args.router, "--port", str(args.port)]
+    app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", router, "--port", str(args.port), *secure]
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -90,16 +96,23 @@ def up(args) -> int:
     children: list[Child] = []
     try:
         procs["bridge"] = subprocess.Popen(bridge)
-        _wait_listening(args.router, procs["bridge"], READY_S)
+        _wait_listening(router, procs["bridge"], READY_S)
         if not args.no_record:  # before the others, so it misses nothing they say
-            record = [*base, "record", "--prefix", args.prefix, "--connect", args.router, "--out", args.recordings]
+            record = [*base, "record", "--prefix", args.prefix, "--connect", router, "--out", args.recordings, *secure]
             children.append(Child("recorder", [*record, "--scene", args.scene]))
         children += [Child("planner", planner), Child("app", app)]
         for child in children:
             procs[child.name] = child.start()
 
-        print(f"glovebox up: bridge (router {args.router}), planner and app running; prefix {args.prefix}", flush=True)
-        print(f"glovebox up: open http://127.0.0.1:{args.port} in a browser", flush=True)
+        print(f"glovebox up: bridge (router {router}), planner and app running; prefix {args.prefix}", flush=True)
+        from app.users import first_supervisor
+
+        url = first_supervisor(home(), f"http://127.0.0.1:{args.port}")  # the first run's user, as Jupyter's token
+        if url is not None:
+            print(f"glovebox: log in at {url}", flush=True)
+            print("glovebox up: a one-time link; more users: glovebox users add NAME --role supervisor|observer", flush=True)
+        else:
+            print(f"glovebox up: open http://127.0.0.1:{args.port} (log in with a link from `glovebox users`)", flush=True)
         print("glovebox up: Ctrl-C stops everything", flush=True)
         while not stop.wait(0.1):
             if procs["bridge"].poll() is not None:

@@ -18,7 +18,7 @@ CMD_QOS = ("realtime", "default")
 class PlannerConfig:
     """`glovebox planner`'s settings. These defaults are the product's: the CLI's flags read them here."""
 
-    endpoints: Endpoints = Endpoints.client()
+    endpoints: Endpoints = Endpoints.client("planner")
     prefix: str = DEFAULT_PREFIX
     scene: str = DEFAULT_SCENE
     rate_hz: float = 500.0  # command rate, up to MAX_RATE_HZ

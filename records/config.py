@@ -14,7 +14,7 @@ from wire.session import Endpoints
 class RecordConfig:
     """`glovebox record`'s settings. These defaults are the product's: the CLI's flags read them here."""
 
-    endpoints: Endpoints = Endpoints.client()
+    endpoints: Endpoints = Endpoints.client("recorder")
     prefix: str = DEFAULT_PREFIX
     out: Path = Path("recordings")
     flush_s: float = 0.5  # at most this much is lost when any process, the recorder included, crashes

@@ -31,22 +31,13 @@ from mcap.stream_reader import StreamReader
 from planner.errors import SceneError
 from planner.scene import Scene, load_scene, parse_scene
 from wire import schema
+from wire.keys import MESSAGES
 
 #: the attachment holding the session's scene file
 SCENE_ATTACHMENT = "scene.toml"
 
-#: MCAP topic of each wire message, by the key it travels on
-TOPICS: dict[str, type[schema.Message]] = {
-    "goal": schema.Goal,
-    "plan": schema.Plan,
-    "approved": schema.Approval,
-    "abort": schema.Abort,
-    "reset": schema.Reset,
-    "cmd": schema.Command,
-    "state": schema.State,
-    "status": schema.Status,
-    "reach": schema.ReachMap,
-}
+#: MCAP topic of each wire message, by the key it travels on (approve is a query: its replies are `approved`)
+TOPICS: dict[str, type[schema.Message]] = {k: cls for k, cls in MESSAGES.items() if k != "approve"}
 
 
 class Alive(msgspec.Struct):

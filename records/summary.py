@@ -116,6 +116,12 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
             if r.topic == "approved" and not r.message.accepted
         ],
         "rejected_commands": every[-1].rejected,
+        # a supervisor who took control without the holder's release, as the app said it (named both)
+        "overrides": [
+            r.message.text
+            for r in records
+            if r.topic == "status" and r.message.process == "app" and r.message.text.startswith("override:")
+        ],
         "scene": assets.shown(scene.path),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
@@ -129,6 +135,7 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         f"  faults: {'; '.join(f['fault'] for f in summary['faults']) or 'none'}",
         f"  aborts: {'; '.join(a['who'] + ': ' + a['reason'] for a in summary['aborts']) or 'none'}",
         f"  refused approvals: {len(summary['refusals'])}; rejected commands: {summary['rejected_commands']}",
+        f"  control overrides: {'; '.join(summary['overrides']) or 'none'}",
         f"wrote {out / 'summary.json'}, configurations.png, zmp.png, forces.png",
     ]
     return "\n".join(lines)

@@ -1,5 +1,6 @@
 """Well-formed wire messages for the app's tests: a bridge state and a planner preview."""
 
+import itertools
 import time
 
 import numpy as np
@@ -7,13 +8,15 @@ import numpy as np
 from wire import schema
 
 N, K = 8, 4
+#: the bridge's seq counts up; the app shows no state whose seq does not
+_SEQ = itertools.count()
 
 
-def state(mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None) -> schema.State:
+def state(mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None, seq=None) -> schema.State:
     z = schema.pack
     return schema.State(
-        seq=0, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id=plan_id, q=z(np.zeros(N)),
-        tau=z(np.ones(N) if tau is None else tau),
+        seq=next(_SEQ) if seq is None else seq, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id=plan_id,
+        q=z(np.zeros(N)), tau=z(np.ones(N) if tau is None else tau),
         contact_forces=z(np.zeros((K, 3))), contact_points=z(np.zeros((K, 3))), gamma=z(np.zeros(K) if gamma is None else gamma),
         zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(bar), hands=z(np.zeros((2, 3))), phase=0.0,
         fault="", clamped=[], accepted=0, rejected=0, last_reject="",

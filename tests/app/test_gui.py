@@ -8,8 +8,9 @@ import pytest
 import viser
 
 from app.gui import Gui
-from app.service import start_server
+from app.login import serve
 from app.supervisor import Supervisor
+from app.users import Role, User
 from tests.app.messages import plan as _plan
 from tests.app.messages import state as _state
 from wire.errors import SessionError
@@ -17,7 +18,7 @@ from wire.errors import SessionError
 
 class Recorder:
     def __init__(self, approve=(True, "accepted")):
-        self.goals, self.approvals, self.aborts, self.resets = [], [], [], []
+        self.goals, self.approvals, self.aborts, self.resets, self.records = [], [], [], [], []
         self.answer = approve
 
     def send_goal(self, goal):
@@ -33,6 +34,9 @@ class Recorder:
     def reset(self, who):
         self.resets.append(who)
 
+    def record(self, text):
+        self.records.append(text)
+
 
 class Client:
     def __init__(self, cid):
@@ -46,7 +50,8 @@ class Client:
 def gui(planner):
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     robot, scene = planner.robot, planner.scene
-    sup = Supervisor(robot.joint_names, [c.arm for c in planner.candidates], robot.effort_limit, plot_period=0.0)
+    people = {"1": User("alice", Role.SUPERVISOR), "2": User("olive", Role.OBSERVER)}.get
+    sup = Supervisor(robot.joint_names, [c.arm for c in planner.candidates], robot.effort_limit, plot_period=0.0, people=people)
     sup.on_alive("bridge", True)
     actions = Recorder()
     g = Gui(server, scene, robot.urdf, planner.candidates, robot.arm_height, sup, actions)
@@ -67,9 +72,12 @@ def test_an_observers_clicks_do_nothing_but_say_why(gui):
     e = _event("2")
     g._approve(e)
     g._released(e)
-    assert actions.approvals == [] and actions.goals == []
-    assert [t for t, _ in e.client.notes] == ["Not approved", "Target not sent"]
-    assert "observer" in e.client.notes[0][1]
+    g._take(e)
+    g._release(e)
+    assert actions.approvals == [] and actions.goals == [] and actions.records == []
+    assert [t for t, _ in e.client.notes] == ["Not approved", "Target not sent", "Control not taken", "Control not released"]
+    assert all("olive is an observer" in why for _, why in e.client.notes[:3]), e.client.notes
+    assert sup.owner == "1"
 
 
 def test_the_holder_approves_the_current_preview(gui):
@@ -87,7 +95,8 @@ def test_the_holder_approves_the_current_preview(gui):
     assert not g.approve.disabled
     e = _event("1")
     g._approve(e)
-    assert actions.approvals == [("p1", "app:1")] and e.client.notes[0][0] == "Approved"
+    assert actions.approvals == [("p1", "alice")] and e.client.notes[0][0] == "Approved"
+    assert goal.who == "alice"
 
 
 def test_a_bridge_refusal_reaches_the_browser(gui):
@@ -120,7 +129,28 @@ def test_abort_is_for_everyone(gui):
     g, sup, actions = gui
     sup.connected("1")
     g._abort(_event("2"), "E-STOP")
-    assert actions.aborts == [("app:2", "E-STOP")]
+    g._abort(_event("9"), "abort")  # a browser whose login ended still stops the robot
+    assert actions.aborts == [("olive", "E-STOP"), ("app:9", "abort")]
+
+
+def test_release_and_take_control_are_recorded(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    g._release(_event("1"))
+    assert sup.owner is None and actions.records == ["control: alice released control"]
+    e = _event("1")
+    g._take(e)
+    assert sup.owner == "1" and actions.records[-1] == "control: alice took control (browser 1)"
+    assert e.client.notes == [("Control", "this browser holds control")]
+
+
+def test_a_repeated_state_is_not_drawn_and_the_panel_says_so(gui):
+    g, sup, actions = gui
+    sup.on_state(_state("HOLD", seq=7))
+    sup.on_state(_state("FAULT", seq=7))
+    g.refresh()
+    assert "## HOLD" in g.status.content
+    assert "1 bridge state(s) not shown" in g.status.content and "seq 7 repeats seq 7" in g.status.content
 
 
 def test_live_state_draws_forces_and_trails(gui):
@@ -141,4 +171,4 @@ def test_a_busy_gui_port_is_an_error_not_a_move():
         s.listen()
         port = s.getsockname()[1]
         with pytest.raises(SessionError, match=f"cannot listen on tcp/127.0.0.1:{port}"):
-            start_server("127.0.0.1", port)
+            serve("127.0.0.1", port, None)

@@ -1,38 +1,141 @@
-"""The app's rules, driven directly: control, Approve, and what an infeasible goal shows."""
+"""The app's rules, driven directly: who may command, control, Approve, and what an infeasible goal shows."""
 
 import numpy as np
 import pytest
 
 from app.supervisor import Supervisor, View
+from app.users import Role, User
 from tests.app.messages import plan as _plan
 from tests.app.messages import state as _state
 from wire import schema
 
 N, K = 8, 4
 ARMS = ["left", "left", "right", "right"]
+ALICE, BOB, OLIVE = User("alice", Role.SUPERVISOR), User("bob", Role.SUPERVISOR), User("olive", Role.OBSERVER)
 
 
-def _sup(bridge_alive=True, plot_period=0.0) -> Supervisor:
-    s = Supervisor([f"j{i}" for i in range(N)], ARMS, np.full(N, 10.0), plot_period=plot_period)
+def _sup(bridge_alive=True, plot_period=0.0, people=None) -> Supervisor:
+    """Browsers 1 and 4 are alice's, 2 is bob's (supervisors), 3 is olive's (an observer)."""
+    people = {"1": ALICE, "2": BOB, "3": OLIVE, "4": ALICE} if people is None else people
+    s = Supervisor([f"j{i}" for i in range(N)], ARMS, np.full(N, 10.0), plot_period=plot_period, people=people.get)
     s.on_alive("bridge", bridge_alive)
     s.on_alive("planner", True)
     return s
 
 
-def test_the_first_browser_holds_control_and_take_control_moves_it():
+def test_the_first_supervisor_browser_holds_control_and_only_the_holder_commands():
+    s = _sup()
+    assert not s.connected("3").ok and s.owner is None  # an observer's browser never takes control
+    change = s.connected("1")
+    assert change.ok and "alice took control" in change.text and s.owner == "1"
+    assert not s.connected("2").ok and s.owner == "1"  # bob's does not take it from alice
+    assert "bob does not hold control (alice (browser 1) holds it)" in s.release_goal("2", [0, 1])
+    assert isinstance(s.release_goal("1", [0, 1]), schema.Goal)
+    change = s.disconnected("1")
+    assert change.ok and "nobody holds control" in change.text and s.owner is None
+    assert not s.disconnected("2").ok  # not the holder: nothing to record
+
+
+def test_an_observer_commands_nothing_but_abort():
+    s = _sup()
+    s.connected("1")
+    goal = s.release_goal("1", [0, 1])
+    s.on_plan(_plan(goal.goal_id))
+    s.on_state(_state("HOLD"))
+    assert s.approve_check("1")[0] and s.replan_check("1")[0]
+    take = s.take_control("3")
+    assert not take.ok and take.holder is None and "olive is an observer" in take.text
+    assert s.owner == "1"
+    for refused in (s.release_goal("3", [0, 1]), s.approve_check("3")[1], s.replan_check("3")[1], s.replan("3")):
+        assert refused == "olive is an observer: observers command nothing but Abort and E-STOP"
+    s.on_state(_state("ABORTED"))
+    assert s.reset_check("1")[0]
+    ok, why = s.reset_check("3")
+    assert not ok and "olive is an observer" in why
+    assert not s.release_control("3").ok and s.owner == "1"
+    assert s.who_of("3") == "olive"  # its Abort goes out under its name
+
+
+def test_taking_control_from_a_supervisor_needs_their_release_or_a_recorded_override():
+    s = _sup()
+    s.connected("1")
+    take = s.take_control("2")
+    assert not take.ok and take.holder == ALICE and "alice holds control: ask alice to release it, or override" in take.text
+    assert s.owner == "1"
+    assert not s.release_control("2").ok  # only the holder releases
+    released = s.release_control("1")
+    assert released.ok and released.text == "control: alice released control" and s.owner is None
+    assert s.take_control("2").ok and s.owner == "2"
+    # alice overrides bob: the text names both, for the record
+    override = s.override("1", BOB)
+    assert override.ok and override.text.startswith("override: alice took control from bob") and s.owner == "1"
+    # an override confirmed against a holder who is no longer the holder does nothing
+    stale = s.override("2", BOB)
+    assert not stale.ok and "no longer bob's (alice holds it)" in stale.text and s.owner == "1"
+    assert not s.override("3", ALICE).ok and s.owner == "1"  # an observer cannot override
+
+
+def test_a_reload_keeps_control_with_the_same_person():
     s = _sup()
     s.connected("1")
     s.connected("2")
+    s.connected("4")  # alice reloads: her new page connects before the old one closes
     assert s.owner == "1"
-    assert "observer" in s.release_goal("2", [0, 1])
-    s.take_control("2")
-    assert isinstance(s.release_goal("2", [0, 1]), schema.Goal)
-    assert "observer" in s.release_goal("1", [0, 1])
-    s.disconnected("2")
-    assert s.owner is None
+    change = s.disconnected("1")
+    assert change.ok and change.text == "control: alice's browser 1 closed: alice's browser 4 holds control"
+    assert s.owner == "4"
+    s.disconnected("4")  # bob's browser is not alice's: nobody holds control
+    assert s.owner is None and not s.connected("3").ok
 
 
-def test_observers_cannot_approve_or_reset():
+def test_another_browser_of_the_holder_takes_control_without_an_override():
+    s = _sup()
+    s.connected("1")
+    take = s.take_control("4")
+    assert take.ok and s.owner == "4"
+    assert "alice does not hold control" in s.release_goal("1", [0, 1])
+
+
+def test_a_holder_whose_login_ended_holds_nothing():
+    people = {"1": ALICE, "2": BOB}
+    s = _sup(people=people)
+    s.connected("1")
+    del people["1"]  # alice's session expired, or alice was removed
+    assert "login ended" in s.release_goal("1", [0, 1])
+    assert s.holder_text() == "nobody"
+    assert s.changes() == ["control: alice's login ended (expired, or the user was removed): nobody holds control"]
+    assert s.changes() == []  # said once
+    assert s.take_control("2").ok and s.owner == "2"  # no override needed: nobody active held it
+    assert s.who_of("1") == "app:1"  # its Abort still goes out, under the browser's id
+
+
+def test_goals_carry_the_users_name():
+    s = _sup()
+    s.connected("1")
+    assert s.release_goal("1", [0, 1]).who == "alice"
+
+
+def test_a_state_whose_seq_does_not_go_up_is_not_shown_and_is_flagged():
+    s = _sup()
+    assert s.on_state(_state("IDLE", seq=10)) and s.on_state(_state("HOLD", seq=11))
+    assert not s.on_state(_state("EXECUTING", seq=11))  # repeated
+    assert s.live.mode == "HOLD"
+    assert s.seq_warning.count == 1 and "seq 11 repeats seq 11" in s.seq_warning.text(s.seq_warning.at)
+    assert not s.on_state(_state("FAULT", seq=3))  # backwards
+    assert s.live.mode == "HOLD" and s.seq_warning.count == 2
+    shown = s.seq_warning.text(0.0)
+    assert "2 bridge state(s) not shown" in shown and "seq 3 goes backwards from seq 11" in shown
+    assert s.on_state(_state("IDLE", seq=12)) and s.live.mode == "IDLE"
+    # a restarted bridge starts again at 0: its token goes, then comes back
+    assert not s.on_state(_state("IDLE", seq=0))
+    s.on_alive("bridge", False)
+    assert not s.on_state(_state("IDLE", seq=0))  # not while it is gone: only its return starts the count again
+    s.on_alive("bridge", True)
+    assert s.seq_warning is None
+    assert s.on_state(_state("ARMED", seq=0)) and s.live.mode == "ARMED"
+
+
+def test_a_supervisor_without_control_cannot_approve_or_reset():
     s = _sup()
     s.connected("1")
     s.release_goal("1", [0, 1])
@@ -40,7 +143,7 @@ def test_observers_cannot_approve_or_reset():
     s.on_state(_state())
     assert s.approve_check("1")[0]
     ok, why = s.approve_check("2")
-    assert not ok and "observer" in why
+    assert not ok and "bob does not hold control" in why
     s.on_state(_state("ABORTED"))
     assert s.reset_check("1")[0] and not s.reset_check("2")[0]
 

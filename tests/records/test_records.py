@@ -190,6 +190,6 @@ def test_a_recording_without_a_scene_needs_one_named(tmp_path):
 
 def test_a_bad_scene_stops_the_recorder_before_any_file(tmp_path, capsys):
     out = tmp_path / "rec"
-    assert main(["record", "--scene", "no_such_scene", "--out", str(out), "--connect", "tcp/127.0.0.1:9"]) == 2
+    assert main(["record", "--scene", "no_such_scene", "--out", str(out), "--connect", "tls/127.0.0.1:9"]) == 2
     assert "scene 'no_such_scene' not found" in capsys.readouterr().err
     assert not list(out.glob("*.mcap"))

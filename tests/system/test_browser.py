@@ -1,27 +1,23 @@
 """End to end in a real headless Chromium against `glovebox up`.
 
-Load the page, drag the target gizmo with the mouse, see the preview, approve, see
-the execution move the FZMP overlay, abort, and see the bridge hold. Screenshots go
-to $GLOVEBOX_ARTIFACTS (default out/test-artifacts/).
+Log in with the URL `glovebox up` prints on its first run, drag the target gizmo with
+the mouse, see the preview, approve, see the execution move the FZMP overlay, abort,
+and see the bridge hold. Screenshots go to $GLOVEBOX_ARTIFACTS (default out/test-artifacts/).
 """
 
 import os
 import re
-import signal
-import subprocess
-import sys
 import time
-import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from app.gui import GIZMO_SCALE
-from glovebox.harness import FLAGS, REPO, TEST_WATCHDOG_MS, VIEW, NoBrowser, drag, free_port, goto, pixel, try_open, wait_for
+from app.users import FIRST
+from glovebox.harness import FLAGS, REPO, VIEW, NoBrowser, Stack, drag, log_in, pixel, up_login, wait_for
 from glovebox.harness import chromium as find_chromium
 from wire import schema
-from wire.keys import Keys
 
 ARTIFACTS = Path(os.environ.get("GLOVEBOX_ARTIFACTS", REPO / "out" / "test-artifacts"))
 
@@ -41,51 +37,39 @@ def _fzmp(text: str) -> float:
 
 @pytest.fixture
 def up(tmp_path):
-    router, port, prefix = f"tcp/127.0.0.1:{free_port()}", free_port(), f"test/{uuid.uuid4().hex[:8]}"
-    log = open(tmp_path / "up.log", "w")
-    cmd = [sys.executable, "-m", "glovebox.cli", "up", "--router", router, "--port", str(port), "--prefix", prefix]
-    cmd += ["--recordings", str(tmp_path), "--watchdog-ms", str(TEST_WATCHDOG_MS)]
-    proc = subprocess.Popen([*cmd, "--segment-time", "0.8"], cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+    """`glovebox up` (bridge, planner, app, recorder), first run in its $GLOVEBOX_HOME, and a probe on its bus."""
+    stack = Stack(tmp_path, segment_time=0.8, up=())
     try:
-        yield router, port, prefix, tmp_path / "up.log"
+        yield stack
     finally:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(10)
-        log.close()
+        stack.close()
 
 
 def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
     from playwright.sync_api import sync_playwright
 
-    router, port, prefix, log = up
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    keys = Keys(prefix)
-    states, plans = [], []
-    session = wait_for(lambda: try_open(router), 60, "glovebox up's router")
-    try:
-        session.declare_subscriber(keys.state, lambda s: states.append(schema.decode(schema.State, s.payload.to_bytes())))
-        session.declare_subscriber(keys.plan, lambda s: plans.append(schema.decode(schema.Plan, s.payload.to_bytes())))
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
-            page = browser.new_page(viewport=VIEW)
-            try:
-                _flow(page, port, log, robot, scene, states, plans)
-            except Exception:
-                page.screenshot(path=ARTIFACTS / "failed.png")
-                raise
-            finally:
-                browser.close()
-    finally:
-        session.close()
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
+        page = browser.new_page(viewport=VIEW)
+        try:
+            _flow(page, up, robot, scene)
+        except Exception:
+            page.screenshot(path=ARTIFACTS / "failed.png")
+            raise
+        finally:
+            browser.close()
 
 
-def _flow(page, port, log, robot, scene, states, plans) -> None:
-    """The supervisor's steps 1-6, each checked in the page and on the wire."""
-    url = f"http://127.0.0.1:{port}"
-    wait_for(lambda: goto(page, url), 60, f"the GUI at {url}\n{log.read_text()}")
-    # 1. the page loads, with both processes alive
+def _flow(page, stack: Stack, robot, scene) -> None:
+    """The supervisor's steps 1-9, each checked in the page and on the wire."""
+    states, plans = stack.states, stack.plans
+    # 0. log in with the first supervisor's one-time URL, as `glovebox up` printed it
+    log_in(page, up_login(stack.logs["up"]))
+    # 1. the page loads, with both processes alive, and the supervisor's browser holds control
     page.get_by_text("planner alive · bridge alive").wait_for(timeout=30_000)
     page.get_by_text("IDLE", exact=True).wait_for(timeout=10_000)
+    page.get_by_text(f"Control: {FIRST} (browser").wait_for(timeout=10_000)
     time.sleep(1.5)  # the client sends its camera, and two frames are drawn
     page.screenshot(path=ARTIFACTS / "1-loaded.png")
     before = _fzmp(page.inner_text("body"))
@@ -150,7 +134,7 @@ def _flow(page, port, log, robot, scene, states, plans) -> None:
     page.get_by_role("button", name="Abort").click()
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
     wait_for(lambda: states[-1].mode == "ABORTED", 5, "the bridge to hold")
-    assert "aborted by app:" in states[-1].fault
+    assert f"aborted by {FIRST}" in states[-1].fault  # the logged-in user's name, not the browser's
     assert states[-1].phase < len(short.waypoints)  # it stopped short of the last waypoint
     page.screenshot(path=ARTIFACTS / "6-aborted.png")
 

@@ -4,6 +4,11 @@ Real bridge, planner and recorder processes on 127.0.0.1. Each test runs the pap
 40 cm path (the arms lean on the rims from the second waypoint) while `Liar`, a second
 client, sends well-formed lies and garbage. Each asserts what the bridge refused, by
 the rule it names, and that the genuine motion went on unaffected to its last waypoint.
+
+The bus here is plain tcp (--insecure), without the router's access control: these
+tests are of what the bridge refuses by itself, from any sender, had the ACL let it
+through (a planner's certificate may put `plan` and `cmd`; a buggy planner is the first
+liar). tests/system/test_bus.py tests the ACL.
 """
 
 import os
@@ -23,7 +28,7 @@ FAR, NEAR = [0.0, 1.02], [0.0, 0.62]  # the paper path's end, and its start
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("hostile")
-    s = Stack(tmp, segment_time=0.5)
+    s = Stack(tmp, secure=False, segment_time=0.5)
     s.start("recorder", ["record", "--prefix", s.prefix, "--connect", s.router, "--out", str(tmp / "rec")])
     wait_for(lambda: s.alive.get("recorder"), 30, "the recorder")
     yield s
@@ -240,7 +245,7 @@ def test_a_recorder_on_a_full_disk_raises_an_alarm_and_the_motion_completes(tmp_
     disk.mkdir()
     mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True)
     assert mounted.returncode == 0, f"the test needs root to mount a small tmpfs: {mounted.stderr.decode()}"
-    s = Stack(tmp_path, segment_time=0.5)
+    s = Stack(tmp_path, secure=False, segment_time=0.5)
     try:
         s.start("recorder", ["record", "--prefix", s.prefix, "--connect", s.router, "--out", str(disk)])
         wait_for(lambda: s.alive.get("recorder"), 30, "the recorder")
@@ -256,7 +261,7 @@ def test_a_recorder_on_a_full_disk_raises_an_alarm_and_the_motion_completes(tmp_
 
 
 def test_a_broken_robot_interface_latches_fault_and_the_bridge_lives(tmp_path):
-    s = Stack(tmp_path, segment_time=0.5, bridge_args=["--fail-after", "300"])
+    s = Stack(tmp_path, secure=False, segment_time=0.5, bridge_args=["--fail-after", "300"])
     try:
         plan = s.goal(1, FAR)
         assert s.approve(plan.plan_id).accepted
@@ -270,7 +275,7 @@ def test_a_broken_robot_interface_latches_fault_and_the_bridge_lives(tmp_path):
 
 
 def test_a_recorder_killed_mid_motion_is_restarted_and_the_motion_completes(tmp_path):
-    up = Stack(tmp_path, segment_time=0.5, up=())
+    up = Stack(tmp_path, secure=False, segment_time=0.5, up=())
     try:
         wait_for(lambda: up.alive.get("recorder"), 30, "up's recorder")
         plan = up.goal(1, FAR)
@@ -295,7 +300,7 @@ def test_a_step_of_the_bridges_clock_neither_silences_nor_trips_the_watchdog(tmp
     from tests.system.stepclock import StepClock
 
     clock = StepClock(tmp_path)
-    s = Stack(tmp_path, segment_time=0.5, watchdog_ms=None, bridge_env=clock.env)  # the product's 20 ms
+    s = Stack(tmp_path, secure=False, segment_time=0.5, watchdog_ms=None, bridge_env=clock.env)  # the product's 20 ms
     arrivals: list[int] = []
     sub = s.session.declare_subscriber(s.keys.cmd, lambda _: arrivals.append(time.monotonic_ns()))
     try:

@@ -125,12 +125,12 @@ def test_bad_commands_are_rejected_and_nothing_moves(tmp_path, world):
     try:
         probe = ProbePlanner(world)
         plan = probe.plan("probe-1", stack.state, 0.02)
-        stack.put(stack.keys.plan, plan)
+        stack.put(stack.keys.plan, plan, role="planner")  # as the planner would: the ACL lets no other role
         wait_for(lambda: "probe-1" in stack.digests, 2, "the probe's plan")
         reply = stack.approve("probe-1")
         assert reply.accepted, reply.reason
         good = probe.command(plan, 0)
-        stack.put(stack.keys.cmd, good)
+        stack.put(stack.keys.cmd, good, role="planner")
         wait_for(lambda: stack.state.accepted == 1, 2, "the good command")
         nan = schema.unpack(good.q_des, 8).copy()
         nan[3] = np.nan
@@ -145,7 +145,7 @@ def test_bad_commands_are_rejected_and_nothing_moves(tmp_path, world):
             schema.encode(schema.Goal(goal_id=1, stamp_ns=0, target=schema.pack([0, 0]))),
         ]
         for payload in bad:
-            stack.put(stack.keys.cmd, payload)
+            stack.put(stack.keys.cmd, payload, role="planner")
         end = wait_for(lambda: stack.state if stack.state.rejected == len(bad) else None, 3, "every bad command rejected")
         assert end.accepted == 1 and end.mode == "EXECUTING"
         np.testing.assert_array_equal(stack.q(), schema.unpack(good.q_des, 8))

@@ -24,18 +24,21 @@ def _running(prefix: str) -> list[int]:
     return pids
 
 
-def _up(*args):
+def _up(home: Path, *args):
+    """`glovebox up` with its own $GLOVEBOX_HOME (credentials, users): never the tester's."""
+    home.mkdir(mode=0o700, exist_ok=True)
     cmd = [sys.executable, "-m", "glovebox.cli", "up", *args]
-    return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = dict(os.environ, GLOVEBOX_HOME=str(home))
+    return subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
 def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
     port, prefix = free_port(), f"test/{uuid.uuid4().hex[:8]}"
-    router = f"tcp/127.0.0.1:{port}"
-    proc = _up("--router", router, "--port", str(free_port()), "--prefix", prefix, "--recordings", str(tmp_path))
+    router, home = f"tls/127.0.0.1:{port}", tmp_path / "home"
+    proc = _up(home, "--router", router, "--port", str(free_port()), "--prefix", prefix, "--recordings", str(tmp_path))
     alive = {}
     try:
-        session = wait_for(lambda: try_open(router), 60, "the router of glovebox up")
+        session = wait_for(lambda: try_open(router, home=home), 60, "the router of glovebox up")
         with session:
             sub = session.liveliness().declare_subscriber(
                 Keys(prefix).alive_all, lambda s: alive.update({str(s.key_expr).rsplit("/", 1)[-1]: True}), history=True
@@ -56,28 +59,32 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
             os.kill(pid, signal.SIGKILL)
 
 
-def test_a_busy_port_is_a_clear_error_not_a_silent_move():
+def test_a_busy_port_is_a_clear_error_not_a_silent_move(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
         busy = s.getsockname()[1]
-        for args in (["--router", f"tcp/127.0.0.1:{busy}"], ["--router", f"tcp/127.0.0.1:{free_port()}", "--port", str(busy)]):
-            proc = _up(*args)
+        cases = [
+            (["--router", f"tls/127.0.0.1:{busy}"], f"tls/127.0.0.1:{busy}"),
+            (["--router", f"tls/127.0.0.1:{free_port()}", "--port", str(busy)], f"tcp/127.0.0.1:{busy}"),
+        ]
+        for args, endpoint in cases:
+            proc = _up(tmp_path / "home", *args)
             out, err = proc.communicate(timeout=30)
             assert proc.returncode == 2
-            assert f"cannot listen on tcp/127.0.0.1:{busy}" in err and "Address already in use" in err
+            assert f"cannot listen on {endpoint}" in err and "Address already in use" in err
 
 
 def test_ctrl_c_then_up_again_at_once_comes_up(tmp_path):
     """The router's closed connections linger in TIME_WAIT for a minute; only a live listener is a busy port."""
     port, prefix = free_port(), f"test/{uuid.uuid4().hex[:8]}"
-    router, gui = f"tcp/127.0.0.1:{port}", free_port()
+    router, gui, home = f"tls/127.0.0.1:{port}", free_port(), tmp_path / "home"
     args = ("--router", router, "--port", str(gui), "--prefix", prefix, "--recordings", str(tmp_path))
     for attempt in range(2):
-        proc = _up(*args)
+        proc = _up(home, *args)
         try:
             t0 = time.monotonic()
-            session = wait_for(lambda: try_open(router), 30, f"the router of glovebox up, start {attempt + 1}")
+            session = wait_for(lambda: try_open(router, home=home), 30, f"the router of glovebox up, start {attempt + 1}")
             alive: dict[str, bool] = {}
             seen = alive.update
             with (

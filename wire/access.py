@@ -1,0 +1,112 @@
+"""Who may do what on the bus: the router's access control and size limits, from one table.
+
+The router (the bridge's session) checks every client by its certificate's common
+name (wire.pki), default deny:
+
+| role     | may put                        | may query | may hold liveliness | may subscribe |
+|----------|--------------------------------|-----------|---------------------|---------------|
+| planner  | plan, cmd, status, reach       | —         | alive/planner       | everything    |
+| app      | goal, reset, status            | approve   | alive/app           | everything    |
+| recorder | status                         | —         | alive/recorder      | everything    |
+| observer | —                              | —         | —                   | everything    |
+| every role | abort                        |           |                     |               |
+
+Only the bridge publishes `state` and `approved`, answers `approve` and holds
+`alive/bridge`: no rule grants them to any client. The bridge is the router's own
+session, which Zenoh's access control does not filter on what it sends; what it sends
+reaches a client through that client's egress rules (`read_out`).
+
+Denials are silent: a dropped put returns normally, a denied query gets no reply
+(the app already takes no reply as a refusal), and the router logs them at TRACE only.
+
+Every key's size limit is its message's MAX_BYTES (wire.schema): the router drops a
+larger payload before any process reads it.
+"""
+
+from __future__ import annotations
+
+from wire.keys import MESSAGES, Keys
+
+#: what each client role may put, beyond abort (the table above)
+PUTS: dict[str, tuple[str, ...]] = {
+    "planner": ("plan", "cmd", "status", "reach"),
+    "app": ("goal", "reset", "status"),
+    "recorder": ("status",),
+    "observer": (),
+}
+#: what each client role may query
+QUERIES: dict[str, tuple[str, ...]] = {"app": ("approve",)}
+#: what every role may put: stopping is never gated
+EVERY_ROLE_PUTS = ("abort",)
+#: the roles that hold a liveliness token of their own name
+ALIVE = ("planner", "app", "recorder")
+#: the clients' roles, in the ACL's order
+CLIENT_ROLES = tuple(PUTS)
+#: sessions the router takes: the three processes and the recorder, and room for tools and restarts
+MAX_SESSIONS = 16
+
+
+def may_put(role: str, key: str) -> bool:
+    """Whether the ACL lets `role` put on the key named `key` (under the prefix)."""
+    return key in EVERY_ROLE_PUTS or key in PUTS.get(role, ())
+
+
+def may_query(role: str, key: str) -> bool:
+    return key in QUERIES.get(role, ())
+
+
+def access_control(keys: Keys) -> dict:
+    """The router's `access_control` section."""
+    rules = [
+        # reading: subscribe (samples and liveliness) in; samples, tokens and replies out
+        _rule(
+            "read_in",
+            "ingress",
+            ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            [keys.everything],
+        ),
+        # egress reply: the app's approve gets the bridge's answer; liveliness_token: anyone
+        # watching alive/** sees the others; declare_*: a client learns where subscribers and
+        # the queryable are (write-side filtering)
+        _rule(
+            "read_out",
+            "egress",
+            ["put", "delete", "reply", "liveliness_token", "declare_subscriber", "declare_queryable"],
+            [keys.everything],
+        ),
+        _rule("every_role_put", "ingress", ["put"], [getattr(keys, k) for k in EVERY_ROLE_PUTS]),
+    ]
+    policies = [{"id": "every_role", "rules": ["read_in", "read_out", "every_role_put"], "subjects": list(CLIENT_ROLES)}]
+    for role in CLIENT_ROLES:
+        own = []
+        if PUTS[role]:
+            own.append(_rule(f"{role}_put", "ingress", ["put"], [getattr(keys, k) for k in PUTS[role]]))
+        if QUERIES.get(role):
+            own.append(_rule(f"{role}_query", "ingress", ["query"], [getattr(keys, k) for k in QUERIES[role]]))
+        if role in ALIVE:
+            own.append(_rule(f"{role}_alive", "ingress", ["liveliness_token"], [keys.alive(role)]))
+        rules += own
+        if own:
+            policies.append({"id": f"{role}_own", "rules": [r["id"] for r in own], "subjects": [role]})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": [{"id": role, "cert_common_names": [role]} for role in CLIENT_ROLES],
+        "policies": policies,
+    }
+
+
+def size_limits(keys: Keys) -> list[dict]:
+    """The router's `low_pass_filter` section: each key's limit is its message's MAX_BYTES; any other key, the largest."""
+    largest = max(cls.MAX_BYTES for cls in MESSAGES.values())
+    limits = [("size_any", "**", largest)] + [(f"size_{k}", getattr(keys, k), cls.MAX_BYTES) for k, cls in MESSAGES.items()]
+    return [
+        {"id": name, "flows": ["ingress"], "messages": ["put", "query", "reply"], "key_exprs": [key], "size_limit": size}
+        for name, key, size in limits
+    ]
+
+
+def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: list[str]) -> dict:
+    return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": key_exprs}
+
