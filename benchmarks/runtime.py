@@ -182,7 +182,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="length of each stream")
     ap.add_argument("--cycles", type=int, default=10, help="repetitions of each hold event")
-    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of the mTLS / tcp pair (no browser)")
+    # the median of 3 outlasts one stall of this shared machine; of 2 it is their mean
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the mTLS / tcp pair (no browser)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -195,7 +196,8 @@ def main() -> None:
         streams.append(stream(tmp, 1000.0, "realtime", args.seconds, awake=False))
         hold = holds(tmp, args.cycles)
     lines = [
-        f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles}`, {time.strftime('%Y-%m-%d')}.",
+        f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles} --rounds {args.rounds}`, "
+        f"{time.strftime('%Y-%m-%d')}.",
         "",
         "Bridge, planner and app as processes on 127.0.0.1 (bridge as router; mutual TLS with the router's access",
         "control unless a row says tcp), a headless Chromium showing the",
