@@ -73,11 +73,31 @@ def _refused(end: schema.State, before: schema.State, rule: str) -> int:
     return end.refusals.get(rule, 0) - before.refusals.get(rule, 0)
 
 
-def _stream_lies(refused: dict[str, int], rule: str, sent: int = 5) -> None:
-    """Every lie refused, most by `rule`. A lie forged in this test's process may still arrive after
-    the genuine command of its seq (the test's threads jitter by milliseconds), and is then refused
-    as a replay: refused all the same, but not by the rule under test."""
-    assert sum(refused.values()) == sent and set(refused) <= {rule, "seq"} and refused.get(rule, 0) >= 3, refused
+#: lies refused by the rule under test before a stream test stops lying; at most MAX_LIES sent
+BY_RULE, MAX_LIES = 3, 20
+
+
+def _lie_until_refused(stack: Stack, liar: Liar, change, rule: str) -> int:
+    """Forge commands of the genuine stream through `change`, 50 ms apart, until BY_RULE of them are
+    refused by `rule` (or MAX_LIES are sent); how many were sent. A lie forged in this test's process
+    may still arrive after the genuine command of its seq (the bridge allows a lie only a few periods
+    ahead of the stream, and a loaded machine delays this process by more), and is then refused as a
+    replay: refused all the same, but not by the rule under test, so the test lies again."""
+    before = stack.state
+    for sent in range(1, MAX_LIES + 1):
+        liar.command(change)
+        time.sleep(0.05)
+        if _refused(stack.state, before, rule) >= BY_RULE:
+            return sent
+    return MAX_LIES
+
+
+def _stream_lies(refused: dict[str, int], rule: str, sent: int) -> None:
+    """Every lie refused, by `rule` or as a replay (see _lie_until_refused), and BY_RULE by `rule`."""
+    assert sum(refused.values()) == sent and set(refused) <= {rule, "seq"} and refused.get(rule, 0) >= BY_RULE, (
+        refused,
+        sent,
+    )
 
 
 def _delta(end: schema.State, before: schema.State) -> dict[str, int]:
@@ -137,13 +157,9 @@ def test_forged_torques_are_refused_and_the_genuine_stream_goes_on(stack, liar, 
         tau = schema.unpack(c.tau_ff, 8)
         return {"tau_ff": schema.pack({"2x": 2 * tau, "5x": 5 * tau, "sign-effort": np.sign(tau) * robot.effort_limit}[lie])}
 
-    def forge():
-        for _ in range(5):
-            liar.command(lie_in)
-            time.sleep(0.05)
-
-    end, refused = _run(stack, plan, forge)
-    _stream_lies(refused, "tau")
+    sent = []
+    end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, lie_in, "tau")))
+    _stream_lies(refused, "tau", sent[0])
 
 
 SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URDF's)
@@ -163,13 +179,9 @@ def test_forged_motion_is_refused_and_the_genuine_stream_goes_on(stack, liar, li
     plan = _goal(stack)
     change, rule = MOTION_LIES[lie]
 
-    def forge():
-        for _ in range(5):
-            liar.command(change)
-            time.sleep(0.05)
-
-    end, refused = _run(stack, plan, forge)
-    _stream_lies(refused, rule)
+    sent = []
+    end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, change, rule)))
+    _stream_lies(refused, rule, sent[0])
 
 
 def test_malformed_commands_in_the_stream_are_refused_and_it_goes_on(stack, liar):
