@@ -132,7 +132,7 @@ class SimRobot:
             tau=self.tau.copy(),
             gamma=gamma,
             contact_forces=forces,
-            contact_points=np.array([s.geometry.surface_point(c.side, c.radius) for s, c in zip(unit, self.candidates)]),
+            contact_points=np.array([s.geometry.point for s in unit]),
             zmp=zmp,
             fzmp=fzmp,
             object=(points[0] + points[1]) / 2,

@@ -143,9 +143,9 @@ class Checker:
         rows, supports = [], []
         for k, (c, (R, p, axis)) in enumerate(zip(self.candidates, poses)):
             geo = contact.geometry(c, R, p, axis)
-            f = geo.force(c.side, gamma[k])
+            f = geo.force(gamma[k])
             supports.append((geo.axis_point, f, ca.DM.zeros(3)))
-            rows.append(ca.vertcat(geo.phi, geo.t, geo.axis_point, f, geo.surface_point(c.side, c.radius), *geo.segment))
+            rows.append(ca.vertcat(geo.phi, geo.t, geo.axis_point, f, geo.point, *geo.segment))
         on_robot = statics.on_robot(hands, h_c)
         zmp = statics.zmp(com, robot.mass, scene.gravity, on_robot + supports)
         fzmp = statics.zmp(com, robot.mass, scene.gravity, on_robot)

@@ -14,6 +14,9 @@ Force model (Eq. 8), used by the NLP, the ZMP and the torques alike: frictionles
 normal to the link, of magnitude γ, pushing the link away from the edge,
     f_S = −σ γ n.
 The paper's ½ in Eq. 8 is left out: γ here is the force itself, in newtons.
+
+This is the contact model of the paper's 2.5D robot (`Robot.planar`); a spatial arm
+leans on a round port's rim (planner.rim), through the same `ContactGeometry`.
 """
 
 from __future__ import annotations
@@ -33,8 +36,45 @@ ACTIVE_FORCE = 1e-3
 
 
 @dataclass(frozen=True)
+class ContactGeometry:
+    """Where a candidate stands at one configuration (numpy or casadi values).
+
+    Attributes:
+        phi: m, Eq. 5's signed distance: ≥ 0 apart, 0 touching.
+        t: where along the link's axis the contact falls, 0 at its joint, 1 at its child joint.
+        axis_point: (3,) m, the point of the link's axis the force acts through.
+        normal: (3,) the unit normal of the link there (planar: n = ω × u).
+        direction: (3,) the unit force on the robot per newton of γ: normal to the link,
+            away from the environment point (Eq. 8).
+        point: (3,) m, the point of the link's surface nearest the environment (it when φ = 0).
+        segment: the link's axis ends (a, b), m.
+    """
+
+    phi: ca.SX
+    t: ca.SX
+    axis_point: ca.SX
+    normal: ca.SX
+    direction: ca.SX
+    point: ca.SX
+    segment: tuple[ca.SX, ca.SX]
+
+    def force(self, gamma) -> ca.SX:
+        """Eq. 8 (without the ½): the force on the robot, γ along `direction`."""
+        return gamma * self.direction
+
+
+@dataclass(frozen=True)
 class Candidate:
-    """One (link, port edge) pair that may carry a support force."""
+    """One (link, port edge) pair that may carry a support force.
+
+    Attributes:
+        name, arm, link: e.g. "left_arm/left_port.right_edge", its arm, its support link.
+        joint: the joint that moves the link.
+        env_point: (3,) m, the port edge.
+        side: σ, the side of the link the edge is on at the start (+1 along n).
+        radius: ρ, m.
+        segment_local: the link's axis segment in its joint frame, m.
+    """
 
     name: str
     arm: str
@@ -45,28 +85,29 @@ class Candidate:
     radius: float
     segment_local: tuple[np.ndarray, np.ndarray]
 
+    #: NLP variables of its own (a rim's ψ); an edge has none
+    extra = 0
+
     @property
     def length(self) -> float:
         return float(np.linalg.norm(self.segment_local[1] - self.segment_local[0]))
 
+    @property
+    def t_range(self) -> tuple[float, float]:
+        """Where along the link (as t) a contact may be: the whole segment."""
+        return 0.0, 1.0
 
-@dataclass(frozen=True)
-class ContactGeometry:
-    """Where a candidate stands at one configuration."""
+    def geometry(self, R, p, axis, extra=None) -> ContactGeometry:
+        return geometry(self, R, p, axis)
 
-    phi: ca.SX
-    t: ca.SX
-    axis_point: ca.SX
-    normal: ca.SX
-    segment: tuple[ca.SX, ca.SX]
+    def rows(self, geo: ContactGeometry, cons) -> None:
+        """Its rows of the NLP: φ ≥ 0 (Eq. 5) and the contact on the link, 0 ≤ t ≤ 1."""
+        cons.add(geo.phi, 0.0, ca.inf, f"phi {self.name}")
+        cons.add(geo.t, 0.0, 1.0, f"contact on link {self.name}")
 
-    def surface_point(self, side: float, radius: float) -> ca.SX:
-        """The point of the capsule surface nearest the edge; it is the edge when φ = 0."""
-        return self.axis_point + side * radius * self.normal
-
-    def force(self, side: float, gamma) -> ca.SX:
-        """Eq. 8 (without the ½): the force on the robot, f_S = −σ γ n."""
-        return -side * gamma * self.normal
+    def clearances(self, geo: ContactGeometry) -> list[tuple[str, float]]:
+        """Rows beyond φ and t that the check re-derives: an edge has none (the wall rules hold the rest)."""
+        return []
 
 
 def geometry(candidate: Candidate, R, p, axis) -> ContactGeometry:
@@ -89,7 +130,17 @@ def geometry(candidate: Candidate, R, p, axis) -> ContactGeometry:
     n = cross_(axis, u)
     along = dot(u, e - a)
     phi = candidate.side * dot(n, e - a) - candidate.radius
-    return ContactGeometry(phi=phi, t=along / candidate.length, axis_point=a + along * u, normal=n, segment=(a, b))
+    axis_point = a + along * u
+    sigma = candidate.side
+    return ContactGeometry(
+        phi=phi,
+        t=along / candidate.length,
+        axis_point=axis_point,
+        normal=n,
+        direction=-sigma * n,
+        point=axis_point + sigma * candidate.radius * n,
+        segment=(a, b),
+    )
 
 
 def side_of(R, p, axis, candidate_env_point: np.ndarray, segment_local) -> float:

@@ -42,7 +42,7 @@ def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> lis
         M = data.oMi[c.joint]
         geo = contact.geometry(c, M.rotation, M.translation, M.rotation @ _Z)
         J = robot.point_jacobian(data, c.joint, geo.axis_point)
-        out.append(Support(geo, np.asarray(geo.force(c.side, float(g)), dtype=float), J))
+        out.append(Support(geo, np.asarray(geo.force(float(g)), dtype=float), J))
     return out
 
 

@@ -73,6 +73,22 @@ class Kinematics:
             cols[model.joints[j].idx_v] = ca.vertcat(ca.cross(w, point - self.joints[j].p), w)
         return ca.horzcat(*cols)
 
+    def gravity_torque(self, gravity) -> ca.SX:
+        """τ_g = Σ_b J_bᵀ m_b (−g): the torque that holds the moving bodies against gravity.
+
+        J_b is the translational Jacobian at body b's CoM; this is Pinocchio's
+        generalised gravity g(q) (`computeGeneralizedGravity`) for a fixed base.
+        """
+        model = self.robot.model
+        weight = -ca.DM(np.asarray(gravity, dtype=float))
+        tau = ca.DM.zeros(model.nv)
+        for i in range(1, model.njoints):
+            inertia = model.inertias[i]
+            if inertia.mass > 0:
+                c = self.joints[i].act(np.array(inertia.lever))
+                tau = tau + self.jacobian(i, c)[:3, :].T @ (inertia.mass * weight)
+        return tau
+
     def com(self) -> ca.SX:
         """Whole-robot CoM: Σ mᵢ (⁰pᵢ + ⁰Rᵢ cᵢ) / Σ mᵢ, the fixed base (body 0) included."""
         model = self.robot.model

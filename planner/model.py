@@ -1,13 +1,20 @@
 """The robot model: the URDF loaded by Pinocchio, plus what the planner needs from it.
 
+Two kinds of robot file, one `Robot`:
+- a `.urdf` whose every joint moves (the paper's planar robot, assets/robots/valkyrie_planar.urdf);
+- a `.toml` that builds a robot from a URDF by locking joints (NASA's Valkyrie,
+  assets/robots/valkyrie.toml; planner/reduced.py).
+
 Everything geometric or inertial comes from the URDF: link lengths are Pinocchio's
-joint placements, masses its inertias, limits its joint limits, and link radii the
-radii of the links' collision cylinders.
+joint placements, masses its inertias, limits its joint limits. A link is a capsule
+about its axis segment, from its joint's origin to its child joint's: its radius is
+its collision cylinder's, or for a collision mesh the largest distance of a vertex from
+that axis, and the mesh's extent along the axis is where a port's rim can touch it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -33,14 +40,30 @@ class Robot:
     """A fixed-base robot with revolute joints, read from a URDF.
 
     Attributes:
-        model: Pinocchio's model.
+        model: Pinocchio's model (for a reduced robot, the reduced one: its locked
+            bodies are merged into the universe, which `com` and `mass` count).
         urdf: absolute path of the URDF.
-        link_radius: radius of each link's collision cylinder, by link name.
+        link_radius: m, each link's capsule radius about its axis segment, by link name.
+        link_span: m, (s_lo, s_hi): where along that axis, from the link's joint, its
+            collision geometry lies (a cylinder's: the whole segment).
+        support_polygon: (m, 2) m, counter-clockwise: the hull of the soles, for a
+            robot that has feet in its URDF (None: the scene gives the polygon).
+        package_dirs: where the URDF's package:// meshes resolve (for a viewer).
+        base: (4, 4), where the URDF's root link stands in the world (identity for a fixed base).
+        locked: rad, the URDF joints the reduction locked, at their values (a viewer
+            poses the full URDF with them and q).
+        description: the robot file (.urdf, or the .toml that reduced it).
     """
 
     model: pin.Model
     urdf: Path
     link_radius: dict[str, float]
+    link_span: dict[str, tuple[float, float]] = field(default_factory=dict)
+    support_polygon: np.ndarray | None = None
+    package_dirs: tuple[Path, ...] = ()
+    base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    locked: dict[str, float] = field(default_factory=dict)
+    description: Path | None = None
 
     @property
     def nq(self) -> int:
@@ -102,6 +125,30 @@ class Robot:
                 "its radius for signed distances"
             ) from None
 
+    def span(self, link: str) -> tuple[float, float]:
+        """(s_lo, s_hi) m along the link's axis from its joint: where its collision geometry is."""
+        try:
+            return self.link_span[link]
+        except KeyError:
+            raise ModelError(f"link {link!r} has no collision geometry about its axis in {self.urdf.name}") from None
+
+    @cached_property
+    def planar(self) -> bool:
+        """Every joint turns about +z in one horizontal plane: the paper's 2.5D robot.
+
+        It decides the contact model (planner.contact: a port's two edges in the arm
+        plane; otherwise planner.rim: its round rim) and the grasp (the palms a bar's
+        length apart in the plane; otherwise a 6-D weld).
+        """
+        try:
+            return self.arm_height is not None
+        except ModelError:
+            return False
+
+    def full_configuration(self, q: np.ndarray) -> dict[str, float]:
+        """rad by URDF joint name: q for the joints that move, the locked ones' values for the rest."""
+        return {**self.locked, **dict(zip(self.joint_names, np.asarray(q, dtype=float).tolist()))}
+
     @cached_property
     def arm_height(self) -> float:
         """The arm plane's height: every joint's origin at q = 0, each turning about +z (checked)."""
@@ -134,26 +181,64 @@ class Robot:
         return (base.mass * np.array(base.lever) + moving * np.array(data.com[0])) / (base.mass + moving)
 
 
-def load_robot(urdf: str | Path) -> Robot:
-    """Load a URDF and check that it is the kind of robot the planner handles."""
-    path = Path(urdf)
+def load_robot(path: str | Path) -> Robot:
+    """Load a robot file, a .urdf or a reduction .toml, and check that the planner handles it."""
+    path = Path(path)
     if not path.is_file():
-        raise ModelError(f"URDF {path} does not exist")
+        raise ModelError(f"robot file {path} does not exist")
+    if path.suffix == ".toml":
+        from planner.reduced import load_reduced
+
+        return load_reduced(path)
     try:
         model = pin.buildModelFromUrdf(str(path))
         geometry = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION)
     except (RuntimeError, ValueError) as exc:
         raise ModelError(f"Pinocchio could not read {path}: {exc}") from exc
+    radii, spans = capsules(model, geometry)
+    return checked(Robot(model=model, urdf=path, link_radius=radii, link_span=spans, description=path))
+
+
+def checked(robot: Robot) -> Robot:
+    """The robot, if every joint is revolute with a positive effort limit."""
+    model = robot.model
     for j in range(1, model.njoints):
         kind = model.joints[j].shortname()
         if kind not in _REVOLUTE:
             raise ModelError(f"joint {model.names[j]!r} is {kind}; the planner handles revolute joints only")
-    radii: dict[str, float] = {}
-    for obj in geometry.geometryObjects:
-        link = model.frames[obj.parentFrame].name
-        if hasattr(obj.geometry, "radius"):
-            radii[link] = float(obj.geometry.radius)
-    robot = Robot(model=model, urdf=path, link_radius=radii)
     if not np.all(np.isfinite(robot.effort_limit)) or np.any(robot.effort_limit <= 0):
-        raise ModelError(f"every joint of {path.name} needs a positive <limit effort=...>")
+        raise ModelError(f"every joint of {robot.urdf.name} needs a positive <limit effort=...>")
     return robot
+
+
+def capsules(model: pin.Model, geometry: pin.GeometryModel) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+    """Each link's capsule about its axis segment [joint origin, child joint origin] (in its joint frame).
+
+    A collision cylinder gives its radius, and the whole segment as its span. A
+    collision mesh gives the largest distance ρ of a vertex from the axis line, and
+    the vertices' extent [s_lo, s_hi] along it: for Valkyrie's forearm ρ = 0.0691 m
+    and [0.0567, 0.2698] m of its 0.2871 m axis. A link whose joint has no single
+    child joint has no axis segment, and a mesh there is skipped (a cylinder keeps its radius).
+    """
+    radii: dict[str, float] = {}
+    spans: dict[str, tuple[float, float]] = {}
+    children: dict[int, list[int]] = {}
+    for j in range(1, model.njoints):
+        children.setdefault(model.parents[j], []).append(j)
+    for obj in geometry.geometryObjects:
+        frame = model.frames[obj.parentFrame]
+        joint = frame.parentJoint
+        kids = children.get(joint, [])
+        end = np.array(model.jointPlacements[kids[0]].translation) if len(kids) == 1 else None
+        if hasattr(obj.geometry, "radius") and not hasattr(obj.geometry, "vertices"):
+            radii[frame.name] = float(obj.geometry.radius)
+            if end is not None:
+                spans[frame.name] = (0.0, float(np.linalg.norm(end)))
+        elif hasattr(obj.geometry, "vertices") and end is not None and np.linalg.norm(end) > 0 and joint > 0:
+            u = end / np.linalg.norm(end)
+            M = obj.placement  # the mesh in its joint's frame
+            v = np.asarray(obj.geometry.vertices()) @ np.asarray(M.rotation).T + np.asarray(M.translation)
+            s = v @ u
+            radii[frame.name] = float(np.linalg.norm(v - np.outer(s, u), axis=1).max())
+            spans[frame.name] = (float(s.min()), float(s.max()))
+    return radii, spans

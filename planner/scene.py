@@ -16,6 +16,7 @@ import numpy as np
 
 from assets import ROBOTS, SCENES
 from planner.errors import SceneError
+from planner.polygon import centroid as polygon_centroid
 
 #: the scene every command runs when none is named: the paper's experiment
 DEFAULT_SCENE = "paper"
@@ -23,13 +24,33 @@ DEFAULT_SCENE = "paper"
 
 @dataclass(frozen=True)
 class Port:
+    """A glove port in the wall plane y = wall_y.
+
+    Attributes:
+        name: e.g. "left".
+        center_x: m, its centre's x.
+        radius: m.
+        center_z: m, its centre's height: a round port, whose rim a spatial arm leans
+            on (planner.rim). None for the paper's 2.5D model, where a planar arm sees
+            the port as its two edges in the arm plane (planner.contact).
+    """
+
     name: str
     center_x: float
     radius: float
+    center_z: float | None = None
+
+    @property
+    def round(self) -> bool:
+        return self.center_z is not None
 
     def edges(self) -> dict[str, float]:
         """x of the port's two edges in the arm plane, by name."""
         return {"left_edge": self.center_x - self.radius, "right_edge": self.center_x + self.radius}
+
+    def contacts(self) -> tuple[str, ...]:
+        """What of the port an arm may rest on: its rim, or its two edges."""
+        return ("rim",) if self.round else tuple(self.edges())
 
 
 @dataclass(frozen=True)
@@ -49,6 +70,7 @@ class Weights:
     slack: float
     force: float
     balance: float
+    axis: float = 0.0  # w_a, on the bar's ends' offset from level and lateral (planner.nlp); 0: the paper's cost
 
 
 @dataclass(frozen=True)
@@ -61,10 +83,12 @@ class Scene:
     wall_x: np.ndarray  # (2,) m, the glovebox front's left and right ends (drawn; the planner sees the plane y = wall_y)
     wall_z: np.ndarray  # (2,) m, its bottom and top
     ports: dict[str, Port]
-    support_polygon: np.ndarray
+    support_polygon: np.ndarray | None  # None: the robot's soles give it (planner.world)
     object_mass: float
     object_length: float
     object_start: np.ndarray
+    object_height: float | None  # m, the bar centre's working height; None: the planar arms' plane
+    object_radius: float | None  # m, how far each grasp point stays in front of the wall (round ports)
     drive_force: np.ndarray
     arms: tuple[Arm, ...]
     safe_radius: float
@@ -83,7 +107,14 @@ class Scene:
     @cached_property
     def zmp_desired(self) -> np.ndarray:
         """p_R^d: the centroid of the support polygon (computed once: every check reads it)."""
+        if self.support_polygon is None:
+            raise SceneError(f"{self.path.name}: no support polygon; planner.world.load_world takes it from the robot's soles")
         return polygon_centroid(self.support_polygon)
+
+    def port_center(self, name: str) -> np.ndarray:
+        """(3,) m, a round port's centre, in the wall plane."""
+        port = self.ports[name]
+        return np.array([port.center_x, self.wall_y, port.center_z])
 
     @property
     def object_wrench(self) -> np.ndarray:
@@ -110,14 +141,6 @@ class Scene:
         steps = max(1, int(np.ceil(np.linalg.norm(goal - start) / self.waypoint_spacing - 1e-9)))
         s = np.linspace(0.0, 1.0, steps + 1)[:, None]
         return start[None, :] + s * (goal - start)[None, :]
-
-
-def polygon_centroid(vertices: np.ndarray) -> np.ndarray:
-    x, y = vertices[:, 0], vertices[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
 
 
 def _get(table: dict, key: str, where: str):
@@ -179,15 +202,16 @@ def _interval(table: dict, key: str, where: str) -> np.ndarray:
 
 
 def _robot(value, scene_file: Path, where: str) -> Path:
-    """A packaged robot by name (assets/robots/<name>.urdf), or a .urdf path relative to the scene file."""
+    """A packaged robot by name (assets/robots/<name>.urdf or .toml), or a .urdf/.toml path relative to the scene file."""
     if not isinstance(value, str) or not value:
-        raise SceneError(f"{where}.robot must be a robot name or a .urdf path, got {value!r}")
-    if value.endswith(".urdf"):
+        raise SceneError(f"{where}.robot must be a robot name or a .urdf or .toml path, got {value!r}")
+    if value.endswith((".urdf", ".toml")):
         path = Path(value) if Path(value).is_absolute() else scene_file.parent / value
     else:
-        path = ROBOTS / f"{value}.urdf"
+        found = [p for p in (ROBOTS / f"{value}.urdf", ROBOTS / f"{value}.toml") if p.is_file()]
+        path = found[0] if found else ROBOTS / f"{value}.urdf"
     if not path.is_file():
-        known = sorted(p.stem for p in ROBOTS.glob("*.urdf"))
+        known = sorted({p.stem for p in (*ROBOTS.glob("*.urdf"), *ROBOTS.glob("*.toml"))})
         raise SceneError(f"{where}.robot {value!r}: no URDF at {path}; packaged robots: {', '.join(known)}")
     return path
 
@@ -214,8 +238,11 @@ def parse_scene(data: dict, path: Path) -> Scene:
     ports = {}
     for i, p in enumerate(_get(box, "ports", f"{where}.glovebox")):
         w = f"{where}.glovebox.ports[{i}]"
-        port = Port(str(_get(p, "name", w)), _number(p, "center_x", w), _number(p, "radius", w, positive=True))
+        z = _number(p, "center_z", w) if "center_z" in p else None
+        port = Port(str(_get(p, "name", w)), _number(p, "center_x", w), _number(p, "radius", w, positive=True), z)
         ports[port.name] = port
+    if len({p.round for p in ports.values()}) > 1:
+        raise SceneError(f"{where}.glovebox.ports: give every port a center_z (round ports) or none (the 2.5D model)")
     obj = _get(data, "object", where)
     arms = []
     for i, a in enumerate(_get(data, "arms", where)):
@@ -230,8 +257,8 @@ def parse_scene(data: dict, path: Path) -> Scene:
         )
         if arm.port not in ports:
             raise SceneError(f"{w}.port is {arm.port!r}, which is not one of the ports {sorted(ports)}")
-        if arm.rests_on is not None and arm.rests_on not in ports[arm.port].edges():
-            raise SceneError(f"{w}.rests_on must be one of {sorted(ports[arm.port].edges())}, got {arm.rests_on!r}")
+        if arm.rests_on is not None and arm.rests_on not in ports[arm.port].contacts():
+            raise SceneError(f"{w}.rests_on must be one of {sorted(ports[arm.port].contacts())}, got {arm.rests_on!r}")
         arms.append(arm)
     if len(arms) != 2:
         raise SceneError(f"{where}: the planner needs exactly two [[arms]], got {len(arms)}")
@@ -244,6 +271,7 @@ def parse_scene(data: dict, path: Path) -> Scene:
         slack=_number(w, "slack", ww, positive=True),
         force=_number(w, "force", ww, nonneg=True),
         balance=_number(w, "balance", ww, nonneg=True),
+        axis=_number(w, "axis", ww, nonneg=True) if "axis" in w else 0.0,
     )
     task = _get(data, "path", where)
     waypoints = _get(task, "waypoints", f"{where}.path")
@@ -261,12 +289,16 @@ def parse_scene(data: dict, path: Path) -> Scene:
         wall_x=_interval(box, "wall_x", f"{where}.glovebox"),
         wall_z=_interval(box, "wall_z", f"{where}.glovebox"),
         ports=ports,
-        support_polygon=_polygon(
-            _get(_get(data, "support_polygon", where), "vertices", where), f"{where}.support_polygon.vertices"
+        support_polygon=(
+            _polygon(_get(data["support_polygon"], "vertices", where), f"{where}.support_polygon.vertices")
+            if "support_polygon" in data
+            else None
         ),
         object_mass=_number(obj, "mass", f"{where}.object", positive=True),
         object_length=_number(obj, "length", f"{where}.object", positive=True),
         object_start=_vector(obj, "start", f"{where}.object", 2),
+        object_height=_number(obj, "height", f"{where}.object", positive=True) if "height" in obj else None,
+        object_radius=_number(obj, "radius", f"{where}.object", positive=True) if "radius" in obj else None,
         drive_force=_vector(obj, "drive_force", f"{where}.object", 3),
         arms=tuple(arms),
         safe_radius=_number(plan, "safe_radius", f"{where}.planner", positive=True),

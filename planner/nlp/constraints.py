@@ -1,7 +1,14 @@
-"""The rows of a waypoint's NLP (Eq. 6) that the initial grasp shares: grasp, contact, wall.
+"""The rows of a waypoint's NLP (Eq. 6) that the initial grasp shares: grasp, contact, wall, torque.
 
 Each row is a casadi expression with its bounds and a name; the names are what a
 failed waypoint's reason and a binding constraint are told in.
+
+Two robots, one set of rows (`Robot.planar`):
+- the paper's 2.5D arms: the palms a bar's length apart in the arm plane, each port
+  seen as its two edges (planner.contact), the wall rules of every joint, and the
+  conservative torque row;
+- spatial arms (Valkyrie): a 6-D weld of the grasp frames, the round rim
+  (planner.rim), the grasp points in front of the wall, and Eq. 10 exactly.
 """
 
 from __future__ import annotations
@@ -81,9 +88,18 @@ class WallRule:
 
 
 def wall_rules(robot: Robot, scene: Scene, chains) -> list[WallRule]:
-    """The wall is crossed only by the support link: joints before it behind, after it in front."""
+    """The wall is crossed only by the support link: joints before it behind, after it in front.
+
+    For spatial arms the rim rows keep the forearm's own crossing on its mesh (so the
+    elbow is behind the wall and the wrist in front, planner.rim); what is left is each
+    grasp point, the bar's radius in front of the wall.
+    """
     model = robot.model
     out = []
+    if not robot.planar:
+        for arm, chain in zip(scene.arms, chains):
+            out.append(WallRule(f"{arm.palm} in front of the wall", None, chain.palm, -1.0, scene.object_radius))
+        return out
     for arm, chain in zip(scene.arms, chains):
         support = robot.link_joint(arm.support_link)
         joints = list(model.supports[chain.palm_joint][1:])
@@ -114,15 +130,19 @@ def _link_of(robot: Robot, joint: int) -> str:
     raise ModelError(f"joint {model.names[joint]!r} moves no link with a collision cylinder")
 
 
-def contact_rows(kin: Kinematics, candidates, cons: Constraint | None) -> list[contact.ContactGeometry]:
-    """φ and t rows per candidate; returns their geometry for the force terms."""
-    geos = []
+def contact_rows(kin: Kinematics, candidates, cons: Constraint | None, extra=None) -> list[contact.ContactGeometry]:
+    """Each candidate's rows (φ, where on the link, a rim's own); returns their geometry for the force terms.
+
+    `extra` holds the candidates' own variables in order (a rim's ψ), as many as their `extra`.
+    """
+    geos, k = [], 0
     for c in candidates:
-        geo = contact.geometry(c, kin.joints[c.joint].R, kin.joints[c.joint].p, kin.joint_axis_world(c.joint))
+        own = None if c.extra == 0 else extra[k]
+        k += c.extra
+        geo = c.geometry(kin.joints[c.joint].R, kin.joints[c.joint].p, kin.joint_axis_world(c.joint), own)
         geos.append(geo)
         if cons is not None:
-            cons.add(geo.phi, 0.0, ca.inf, f"phi {c.name}")
-            cons.add(geo.t, 0.0, 1.0, f"contact on link {c.name}")
+            c.rows(geo, cons)
     return geos
 
 
@@ -134,3 +154,65 @@ def grasp_error(kin: Kinematics, chains, length) -> ca.SX:
     """
     h1, h2 = kin.frame(chains[0].palm).p, kin.frame(chains[1].palm).p
     return (ca.sumsqr(h2[:2] - h1[:2]) - length**2) / (2 * length)
+
+
+def weld_error(kin: Kinematics, chains, position, rotation) -> ca.SX:
+    """The 6-D weld (6 rows, = 0): the right grasp frame stays where it was, seen from the left.
+
+        ᴸp_R = R_Lᵀ (p_R − p_L) − ᴸp_R⁰,    vee((E − Eᵀ)/2),  E = (ᴸR_R⁰)ᵀ R_Lᵀ R_R
+
+    (ᴸp_R⁰, ᴸR_R⁰) is the relative pose at the start grasp (planner.grasp.Grasp), a
+    parameter. vee((E − Eᵀ)/2) is sin θ times E's axis: zero iff E = I near I, with a
+    full-rank Jacobian there; the nine rows of E − I would be rank-deficient (no LICQ).
+    """
+    left, right = kin.frame(chains[0].palm), kin.frame(chains[1].palm)
+    E = rotation.T @ left.R.T @ right.R
+    skew = 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+    return ca.vertcat(left.R.T @ (right.p - left.p) - position, skew)
+
+
+def grasp_rows(robot: Robot, kin: Kinematics, chains, reference, cons: Constraint) -> None:
+    """The hands keep their grasp (g(q) = 0 of Eq. 6): the planar hold, or the 6-D weld.
+
+    `reference` is what the rows keep: [L] for the planar hold, [ᴸp_R⁰ (3), ᴸR_R⁰ (9,
+    column-major)] for the weld (casadi parameters, so that a compiled NLP serves any start).
+    """
+    if robot.planar:
+        cons.add(grasp_error(kin, chains, reference[0]), 0.0, 0.0, "grasp")
+        return
+    rows = weld_error(kin, chains, reference[0:3], ca.reshape(reference[3:12], 3, 3))
+    for i in range(6):
+        cons.add(rows[i], 0.0, 0.0, "grasp")
+
+
+def eq10(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, mask, gravity) -> dict:
+    """Eqs. 7-11 and gravity on the casadi chain: τ = τ_g + τ_S + N_S τ_h.
+
+    - τ_g = Σ_b J_bᵀ m_b (−g): the arms' own weight (Pinocchio's generalised gravity;
+      zero for the planar arms, whose joints all turn about the vertical);
+    - τ_S = Σ_k J_kᵀ (−f_k), J_k the 3×n translational Jacobian at the force's axis point (Eq. 9);
+    - τ_h = Σ_i J_iᵀ h_Ci, J_i the 6×n hand Jacobian (Eq. 7);
+    - N_S τ_h = τ_h − Σ_k m_k J_kᵀ (J_k J_kᵀ)⁻¹ J_k τ_h (Eq. 11), m_k ∈ {0, 1} the
+      support's mask. The sum is the exact projector because no two candidates share a
+      joint (each arm has its own, the torso is locked: checked here), so their row
+      spaces are orthogonal; each J_k of a 7-DOF arm has rank 3.
+    """
+    seen: set[int] = set()
+    for c in candidates:
+        joints = set(robot.model.supports[c.joint][1:])
+        if joints & seen:
+            raise ModelError("two support candidates share a joint: Eq. 11's projector is then not a sum (lock the torso)")
+        seen |= joints
+    tau_s, jacobians = 0, []
+    for k, (c, geo) in enumerate(zip(candidates, geos)):
+        J = kin.jacobian(c.joint, geo.axis_point)[:3, :]
+        jacobians.append(J)
+        tau_s = tau_s + J.T @ (-geo.force(gamma[k]))
+    tau_h = 0
+    for i, chain in enumerate(chains):
+        tau_h = tau_h + kin.jacobian(chain.palm_joint, kin.frame(chain.palm).p).T @ h_c[i]
+    projected = tau_h
+    for k, J in enumerate(jacobians):
+        projected = projected - mask[k] * (J.T @ ca.solve(J @ J.T, J @ tau_h))
+    tau_g = kin.gravity_torque(gravity)
+    return {"tau": tau_g + tau_s + projected, "tau_s": tau_s, "tau_h": tau_h, "tau_g": tau_g}

@@ -160,7 +160,7 @@ class ContactNLP:
         h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
         on_robot = statics.on_robot(hands, h_c)
         supports = [
-            (geo.axis_point, geo.force(c.side, gamma[k]), ca.DM.zeros(3)) for k, (c, geo) in enumerate(zip(candidates, geos))
+            (geo.axis_point, geo.force(gamma[k]), ca.DM.zeros(3)) for k, (c, geo) in enumerate(zip(candidates, geos))
         ]
         zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
         zmp_err = zmp - ca.DM(scene.zmp_desired)
@@ -180,7 +180,7 @@ class ContactNLP:
         if options.torque_limits:
             tau_s = 0
             for k, (c, geo) in enumerate(zip(candidates, geos)):
-                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(c.side, gamma[k]))
+                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(gamma[k]))
             tau_h = 0
             for i, chain in enumerate(self.chains):
                 tau_h = tau_h + kin.jacobian(chain.palm_joint, hands[i]).T @ h_c[i]

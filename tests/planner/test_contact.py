@@ -20,7 +20,7 @@ def test_signed_distance_and_side_hand_case():
     assert float(geo.phi) == pytest.approx(0.2 - 0.05)
     assert float(geo.t) == pytest.approx(0.25)
     # the force pushes the link away from the edge, toward -x, normal to the link
-    f = statics.to_numpy(geo.force(side, 10.0))
+    f = statics.to_numpy(geo.force(10.0))
     np.testing.assert_allclose(f, [-10.0, 0, 0], atol=1e-12)
 
 
