@@ -116,7 +116,7 @@ class Verifier:
     def __init__(self, world: World):
         self.world = world
         self.robot, self.scene = world.robot, world.scene
-        self.checker = Checker(world.robot, world.scene, list(world.candidates))
+        self.checker = Checker(world.robot, world.scene, list(world.candidates), grasp=world.grasp)
         self.controller = Controller(world.robot, world.scene, list(world.candidates))
         self.names = [c.name for c in world.candidates]
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from planner.kinematics import Kinematics
 from planner.nlp import ContactNLP, Solution
-from planner.nlp.constraints import grasp_error
+from planner.nlp.constraints import Constraint, grasp_rows
 from planner.nlp.problem import STEP_LIMIT
 from planner.plan import Binding
 from planner.settle import W_OBJECT
@@ -33,8 +33,12 @@ from planner.settle import W_OBJECT
 MIN_GAIN = 2e-4
 #: m: the bar is where the arms can take it when their own closest point is no nearer than this
 REACH_GAP = 1e-3
-#: rows that are not constraints of the world: the grasp is the task, the rest the settle's own
+#: rows that are not constraints of the world: the grasp is the task, the rest the settle's own,
+#: and a rim's "nearest rim point" rows define its variable ψ (planner.rim): relaxing them means nothing
 SETTLE_ROWS = ("grasp", "the bar no farther from the goal", "the bar's step")
+MODEL_ROWS = ("complementarity", "nearest rim point")
+#: a rim's row: the forearm's axis crosses the wall on its mesh (planner.rim)
+MESH_AT_WALL = "the forearm's mesh at the wall "
 
 
 def binding(planner, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np.ndarray) -> list[Binding]:
@@ -49,7 +53,7 @@ def binding(planner, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np
     out = {}
     for i, row in enumerate(nlp.row_names):
         lam = float(res.lam_g[i])
-        if row in SETTLE_ROWS or row.startswith("complementarity"):
+        if row in SETTLE_ROWS or row.startswith(MODEL_ROWS):
             continue
         if row.startswith("ZMP"):
             # the row is r² − ‖ZMP − centre‖² ≥ 0: relaxing r by dr moves its bound by −2r dr
@@ -57,14 +61,30 @@ def binding(planner, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np
             words = f"the ZMP at r_s − margin ({float(np.linalg.norm(ev.zmp - scene.zmp_desired)):.3f} m)"
         elif row.startswith("torque limit"):
             joint = row.removeprefix("torque limit ")
-            gain, unit = abs(lam) * scale, "1 N·m"
-            words = f"{joint} at its torque limit ({robot.effort_limit[robot.joint_names.index(joint)]:g} N·m)"
+            limit = robot.effort_limit[robot.joint_names.index(joint)]
+            # the planar row is in N·m; the spatial one is τ/τ_max, so 1 N·m moves its bound by 1/τ_max
+            gain, unit = abs(lam) * scale / (1.0 if robot.planar else limit), "1 N·m"
+            words = f"{joint} at its torque limit ({limit:g} N·m)"
         elif row.startswith("phi "):
+            name = row.removeprefix("phi ")
             gain, unit = -lam * scale * 0.01, "1 cm"
-            words = f"{_candidate(row.removeprefix('phi '))}: the forearm against the port's edge"
+            words = f"{_candidate(name)}: the forearm against the port's {'rim' if name.endswith('.rim') else 'edge'}"
         elif row.startswith("contact on link "):
+            name = row.removeprefix("contact on link ")
             gain, unit = abs(lam) * scale * 0.1, "0.1 of the link"
-            words = f"{_candidate(row.removeprefix('contact on link '))}: the edge at the end of the forearm"
+            # casadi's sign: λ < 0 holds the lower bound (the link's joint end), λ > 0 the upper (its far end)
+            end = "elbow" if lam < 0 else "wrist"
+            at = f"the rim at the {end} end of the forearm's mesh" if name.endswith(".rim") else None
+            words = f"{_candidate(name)}: {at or 'the edge at the end of the forearm'}"
+        elif row.startswith(MESH_AT_WALL):
+            gain, unit = abs(lam) * scale * 0.1, "0.1 of the link"
+            end = "elbow" if lam < 0 else "wrist"
+            words = f"{_candidate(row.removeprefix(MESH_AT_WALL))}: the forearm's mesh ends at the wall (its {end} end)"
+        elif row.startswith("crosses inside the port "):
+            # the row is R² − ‖x_c − c‖² ≥ 0: a port wider by dR moves its bound by 2R dR
+            radius = planner.candidates[0].port_radius
+            gain, unit = abs(lam) * scale * 2 * radius * 0.01, "1 cm"
+            words = f"{_candidate(row.removeprefix('crosses inside the port '))}: the forearm's axis at the port's edge"
         elif "wall" in row:
             gain, unit, words = abs(lam) * scale * 0.01, "1 cm", f"{row} (at y = {scene.wall_y} m)"
         else:
@@ -89,27 +109,35 @@ def arms_alone(planner, q: np.ndarray, goal: np.ndarray) -> tuple[float, np.ndar
     limits and nothing else; and that configuration."""
     solver, center = _arms_solver(planner)
     robot = planner.robot
-    sol = solver(x0=q, p=np.concatenate([goal, q]), lbx=robot.q_min, ubx=robot.q_max, lbg=0.0, ubg=0.0)
+    p = np.concatenate([goal, q])
+    sol = solver(x0=q, p=p, lbx=robot.q_min, ubx=robot.q_max, lbg=0.0, ubg=0.0)
     q_arms = np.asarray(sol["x"]).ravel()
-    return float(np.linalg.norm(np.asarray(center(q_arms)).ravel() - goal)), q_arms
+    return float(np.linalg.norm(np.asarray(center(q_arms, p)).ravel())), q_arms
 
 
 def _arms_solver(planner):
-    """min ‖g − p_o(q)‖² + 1e-6‖q − q_0‖² s.t. the grasp, within the joint limits: IPOPT, built once."""
+    """min ‖g − p_o(q)‖² + 1e-6‖q − q_0‖² s.t. the grasp, within the joint limits: IPOPT, built once.
+
+    The grasp rows are the NLP's (the planar hold, or the 6-D weld); the error is in the
+    arm plane, or in 3-D at the scene's working height.
+    """
     cache = planner.__dict__.setdefault("_terminal", {})
     if "arms" not in cache:
         robot, scene = planner.robot, planner.scene
         q, p = ca.SX.sym("q", robot.nq), ca.SX.sym("p", 2 + robot.nq)
         kin, chains = Kinematics(robot, q), planner.nlp.chains
         center = (kin.frame(chains[0].palm).p + kin.frame(chains[1].palm).p) / 2
+        rows = Constraint()
+        grasp_rows(robot, kin, chains, ca.DM(planner.nlp.reference), rows)
+        error = center[:2] - p[:2] if robot.planar else ca.vertcat(center[:2] - p[:2], center[2] - scene.object_height)
         problem = {
             "x": q,
             "p": p,
-            "f": ca.sumsqr(center[:2] - p[:2]) + 1e-6 * ca.sumsqr(q - p[2:]),
-            "g": grasp_error(kin, chains, scene.object_length),
+            "f": ca.sumsqr(error) + 1e-6 * ca.sumsqr(q - p[2:]),
+            "g": ca.vertcat(*rows.rows),
         }
         opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.bound_relax_factor": 0.0}
-        cache["arms"] = (ca.nlpsol("arms", "ipopt", problem, {**opts, "ipopt.tol": 1e-10}), ca.Function("c", [q], [center[:2]]))
+        cache["arms"] = (ca.nlpsol("arms", "ipopt", problem, {**opts, "ipopt.tol": 1e-10}), ca.Function("c", [q, p], [error]))
     return cache["arms"]
 
 

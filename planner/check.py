@@ -9,16 +9,21 @@ waypoint that breaks any is reported failed and never used as a motion.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from planner import contact, controller, statics
+from planner import controller, statics
 from planner.contact import ACTIVE_FORCE, Candidate
-from planner.model import Robot
+from planner.errors import PlanningError
+from planner.model import Robot, joint_axis
 from planner.nlp.constraints import arm_chains, wall_rules
 from planner.scene import Scene
+
+if TYPE_CHECKING:
+    from planner.grasp import Grasp
 
 #: allowed violation of an equality or inequality, in its own unit (m, N·m)
 TOL = 1e-6
@@ -36,10 +41,13 @@ class ContactState:
         link_segment: (2, 3) m, the link's axis from its joint to its child joint.
         link_radius: m, the capsule's radius.
         phi: m, Eq. 5's signed distance, ≥ 0 apart, 0 touching.
-        t: where the edge's foot of perpendicular falls along the link, 0 at its joint, 1 at its end.
+        t: where the edge's (or the rim point's) foot of perpendicular falls along the
+            link, 0 at its joint, 1 at its end.
         gamma: N, the support force magnitude, ≥ 0.
-        point: (3,) m, the point of the link's surface nearest the edge (the edge when φ = 0).
-        force: (3,) N, the force on the robot (Eq. 8): −σ γ n, normal to the link.
+        point: (3,) m, the point of the link's surface nearest the edge or rim (it when φ = 0).
+        force: (3,) N, the force on the robot (Eq. 8): γ along the link's normal, away from the edge or rim.
+        t_range: where along the link (as t) a contact may be: [0, 1], or a mesh's span.
+        axis_point: (3,) m, the point of the link's axis the force acts through.
     """
 
     name: str
@@ -53,6 +61,8 @@ class ContactState:
     gamma: float
     point: np.ndarray
     force: np.ndarray
+    t_range: tuple[float, float] = (0.0, 1.0)
+    axis_point: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -80,16 +90,19 @@ class Evaluation:
     Attributes:
         q: (n,) rad.
         com: (3,) m, the whole robot's centre of mass.
-        object_desired: (3,) m, p_o^d at the arm height.
+        object_desired: (3,) m, p_o^d at the working height (the arm plane's, or the scene's).
         object: (3,) m, the bar's centre (the palms' midpoint).
         zmp, fzmp: (2,) m, Eqs. 1-2 with and without the support forces.
         hands: one HandState per arm, in the scene's order.
         contacts: one ContactState per candidate.
-        tau: (n,) N·m, Eq. 10: τ = τ_S + N_S τ_h.
+        tau: (n,) N·m, Eq. 10 with gravity: τ = τ_g + τ_S + N_S τ_h.
         tau_support: (n,) N·m, Eq. 9: τ_S = J_Sᵀ f_S.
         tau_object: (n,) N·m, Eq. 7: τ_h = Jᵀ W_C⁺ h_o.
         nullspace: (n, n), Eq. 11: N_S.
-        wall: (rule, clearance in m) per wall rule of the NLP, ≥ 0 when it holds.
+        wall: (rule, clearance in m) per wall rule of the NLP, and a rim's crossing rows
+            (inside its port, on the mesh, into the glovebox), ≥ 0 when it holds.
+        tau_gravity: (n,) N·m, τ_g: the arms' own weight (0 for the planar arms).
+        grasp_error: how far the hands are from the grasp: m (planar), ‖log6‖ (the 6-D weld).
     """
 
     q: np.ndarray
@@ -105,6 +118,8 @@ class Evaluation:
     tau_object: np.ndarray
     nullspace: np.ndarray
     wall: tuple[tuple[str, float], ...] = ()
+    tau_gravity: np.ndarray | None = None
+    grasp_error: float = 0.0
 
     @property
     def gamma(self) -> np.ndarray:
@@ -113,95 +128,95 @@ class Evaluation:
 
     @property
     def object_error(self) -> float:
-        """m, ‖p_o^d − p_o‖ in the arm plane."""
-        return float(np.linalg.norm(self.object_desired[:2] - self.object[:2]))
+        """m, ‖p_o^d − p_o‖ (in the arm plane, where the arms' height is the desired one)."""
+        return float(np.linalg.norm(self.object_desired - self.object))
 
 
 class Checker:
-    """Eqs. 1-5 and 8 on numbers that come from Pinocchio, as one compiled function.
+    """Eqs. 1-5 and 8-11 on numbers that come from Pinocchio.
 
-    Inputs are what Pinocchio gives at a configuration: each candidate's joint pose
-    (R, p) and axis, the palm points and the CoM, plus γ. The equations are the
-    shared ones of planner.contact and planner.statics (built once on symbols, so
-    a check costs one call instead of hundreds of small casadi operations); the
-    kinematics are Pinocchio's, not the casadi chain the solver saw. Inputs and
-    outputs are packed in one vector each: casadi's per-argument call overhead
-    would otherwise cost more than the equations.
+    The contact geometry is each candidate's own (planner.contact, planner.rim) on
+    Pinocchio's joint placements, in numpy; a round rim's contact point is found
+    again from q (`rim.nearest`), not taken from the solver's ψ. The statics
+    (Eqs. 1-4, the shared planner.statics) run as one compiled function, so a check
+    costs one call instead of dozens of small casadi operations; its inputs and
+    outputs are packed in one vector each, as casadi's per-argument call overhead
+    would otherwise cost more than the equations. Eq. 10 is planner.controller's.
+    The kinematics are Pinocchio's, not the casadi chain the solver saw.
+
+    `grasp` is the world's hold (planner.grasp.Grasp); without it the planar hold
+    checks the scene's bar length.
     """
 
-    #: per candidate: φ, t, axis point (3), force (3), surface point (3), segment (3 + 3)
-    ROW = 2 + 5 * 3
-
-    def __init__(self, robot: Robot, scene: Scene, candidates: list[Candidate]):
+    def __init__(self, robot: Robot, scene: Scene, candidates: list[Candidate], grasp: Grasp | None = None):
         self.robot, self.scene, self.candidates = robot, scene, list(candidates)
+        self.grasp = grasp
+        if grasp is None and not robot.planar:
+            raise PlanningError("a spatial robot's check needs the world's grasp (planner.grasp.Grasp)")
         nc = len(self.candidates)
-        poses = [(ca.SX.sym(f"R{k}", 3, 3), ca.SX.sym(f"p{k}", 3), ca.SX.sym(f"a{k}", 3)) for k in range(nc)]
         hands = [ca.SX.sym(f"hand{i}", 3) for i in range(len(scene.arms))]
-        com, gamma = ca.SX.sym("com", 3), ca.SX.sym("gamma", nc)
+        com, points, forces = ca.SX.sym("com", 3), ca.SX.sym("points", 3, nc), ca.SX.sym("forces", 3, nc)
         center = (hands[0] + hands[1]) / 2
         h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
-        rows, supports = [], []
-        for k, (c, (R, p, axis)) in enumerate(zip(self.candidates, poses)):
-            geo = contact.geometry(c, R, p, axis)
-            f = geo.force(gamma[k])
-            supports.append((geo.axis_point, f, ca.DM.zeros(3)))
-            rows.append(ca.vertcat(geo.phi, geo.t, geo.axis_point, f, geo.point, *geo.segment))
+        supports = [(points[:, k], forces[:, k], ca.DM.zeros(3)) for k in range(nc)]
         on_robot = statics.on_robot(hands, h_c)
         zmp = statics.zmp(com, robot.mass, scene.gravity, on_robot + supports)
         fzmp = statics.zmp(com, robot.mass, scene.gravity, on_robot)
-        inputs = [ca.vec(x) for pose in poses for x in pose] + hands + [com, gamma]
-        self.fun = ca.Function("check", [ca.vertcat(*inputs)], [ca.vertcat(*rows, *h_c, zmp, fzmp)])
+        inputs = [*hands, com, ca.vec(points), ca.vec(forces)]
+        self.fun = ca.Function("check", [ca.vertcat(*inputs)], [ca.vertcat(*h_c, zmp, fzmp)])
         self.data = robot.model.createData()
         self.palms = [(arm, robot.frame_id(arm.palm)) for arm in scene.arms]
         self.wall_rules = wall_rules(robot, scene, arm_chains(robot, scene, self.candidates))
 
     def evaluate(self, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> Evaluation:
         """The configuration q holding support forces γ (N), with p_o^d = desired (x, y)."""
-        robot = self.robot
+        robot, scene = self.robot, self.scene
         model, data = robot.model, self.data
         pin.framesForwardKinematics(model, data, q)
         pin.computeJointJacobians(model, data, q)
         hands = [(arm, np.array(data.oMf[fid].translation)) for arm, fid in self.palms]
-        z = float(hands[0][1][2])
+        z = float(hands[0][1][2]) if scene.object_height is None else scene.object_height
         center = (hands[0][1] + hands[1][1]) / 2
         com = robot.com(data, q)
-        z_axis = np.array([0.0, 0.0, 1.0])
-        packed = []
-        for c in self.candidates:
-            M = data.oMi[c.joint]
-            packed += [M.rotation.ravel(order="F"), M.translation, M.rotation @ z_axis]
-        packed += [h[1] for h in hands] + [com, gamma]
-        out = np.asarray(self.fun(np.concatenate(packed))).ravel()
-        nc, row = len(self.candidates), self.ROW
-        rows = out[: nc * row].reshape(nc, row)
-        h_c = [out[nc * row + 6 * i : nc * row + 6 * i + 6] for i in range(len(hands))]
-        zmp, fzmp = out[-4:-2], out[-2:]
-
-        contacts, jacobians, forces = [], [], []
+        contacts, jacobians, forces, clearances = [], [], [], []
         for k, c in enumerate(self.candidates):
-            phi, t, point, f, surface, a, b = rows[k, 0], rows[k, 1], *rows[k, 2:].reshape(5, 3)
-            jacobians.append(robot.point_jacobian(data, c.joint, point))
+            M = data.oMi[c.joint]
+            geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(model.joints[c.joint]))
+            f = np.asarray(geo.force(float(gamma[k])), dtype=float)
+            jacobians.append(robot.point_jacobian(data, c.joint, geo.axis_point))
             forces.append(f)
+            clearances += c.clearances(geo)
             contacts.append(
                 ContactState(
                     name=c.name,
                     arm=c.arm,
                     link=c.link,
-                    env_point=c.env_point,
-                    link_segment=np.array([a, b]),
+                    env_point=np.asarray(geo.rim if hasattr(geo, "rim") else c.env_point, dtype=float),
+                    link_segment=np.array(geo.segment),
                     link_radius=c.radius,
-                    phi=float(phi),
-                    t=float(t),
+                    phi=float(geo.phi),
+                    t=float(geo.t),
                     gamma=float(gamma[k]),
-                    point=surface,
+                    point=np.asarray(geo.point, dtype=float),
                     force=f,
+                    t_range=c.t_range,
+                    axis_point=np.asarray(geo.axis_point, dtype=float),
                 )
             )
-        tau, tau_s, tau_h, N_S = controller.eq10(robot, self.scene, data, jacobians, forces, gamma, h_c)
+        packed = [h[1] for h in hands] + [com, *(c.axis_point for c in contacts), *forces]
+        out = np.asarray(self.fun(np.concatenate(packed))).ravel()
+        h_c = [out[6 * i : 6 * i + 6] for i in range(len(hands))]
+        zmp, fzmp = out[-4:-2], out[-2:]
+        tau, tau_s, tau_h, N_S, tau_g = controller.eq10(robot, scene, data, jacobians, forces, gamma, h_c, q)
         wall = []
         for rule in self.wall_rules:
             y = data.oMi[rule.joint].translation[1] if rule.joint is not None else data.oMf[rule.frame].translation[1]
-            wall.append((rule.name, float(rule.clearance(y, self.scene.wall_y))))
+            wall.append((rule.name, float(rule.clearance(y, scene.wall_y))))
+        left, right = (data.oMf[fid] for _, fid in self.palms)
+        if self.grasp is None:
+            grasp = abs(float(np.linalg.norm(right.translation[:2] - left.translation[:2])) - scene.object_length)
+        else:
+            grasp = self.grasp.error(left, right, robot.planar)
         return Evaluation(
             q=np.asarray(q, dtype=float),
             com=com,
@@ -217,7 +232,9 @@ class Checker:
             tau_support=tau_s,
             tau_object=tau_h,
             nullspace=N_S,
-            wall=tuple(wall),
+            wall=tuple(wall + clearances),
+            tau_gravity=tau_g,
+            grasp_error=grasp,
         )
 
 
@@ -237,10 +254,8 @@ def violations(robot: Robot, scene: Scene, ev: Evaluation, object_tolerance: flo
             out.append(f"joint {name} at {q[j]:.4f} rad is outside [{q_min[j]}, {q_max[j]}]")
         if abs(ev.tau[j]) > effort[j] + TOL:
             out.append(f"torque of {name} {ev.tau[j]:.2f} N·m exceeds its limit {effort[j]}")
-    hands = [h.point for h in ev.hands]
-    grasp = abs(np.linalg.norm(hands[1][:2] - hands[0][:2]) - scene.object_length)
-    if grasp > TOL:
-        out.append(f"the hands are {grasp:.2e} m off the bar's length: the grasp is lost")
+    if ev.grasp_error > TOL:
+        out.append(f"the hands are {ev.grasp_error:.2e} off their grasp on the bar: the grasp is lost")
     for c in ev.contacts:
         if c.phi < -TOL:
             out.append(f"{c.name}: the link penetrates the edge by {-c.phi:.2e} m")
@@ -248,11 +263,11 @@ def violations(robot: Robot, scene: Scene, ev: Evaluation, object_tolerance: flo
             out.append(f"{c.name}: the support pulls ({c.gamma:.2e} N)")
         if c.gamma * max(c.phi, 0.0) > COMPLEMENTARITY_TOL:
             out.append(f"{c.name}: force {c.gamma:.2f} N at a distance {c.phi:.2e} m (γ·φ > {COMPLEMENTARITY_TOL})")
-        if c.gamma > ACTIVE_FORCE and not (-TOL <= c.t <= 1 + TOL):
+        if c.gamma > ACTIVE_FORCE and not (c.t_range[0] - TOL <= c.t <= c.t_range[1] + TOL):
             out.append(f"{c.name}: the contact point is off the link")
     for name, clearance in ev.wall:
         if clearance < -TOL:
-            out.append(f"{name}: {-clearance:.2e} m past the wall")
+            out.append(f"{name}: broken by {-clearance:.2e}")
     margin = np.linalg.norm(ev.zmp - scene.zmp_desired)
     if margin > scene.safe_radius + TOL:
         out.append(f"ZMP {margin:.4f} m from the centre, outside the safe circle r_s = {scene.safe_radius}")

@@ -3,6 +3,12 @@
 Between two planned waypoints the stream interpolates q and γ; this gives the
 torque there, from Pinocchio's kinematics and numpy, in a few hundred microseconds.
 The plan's own waypoints are evaluated with the same functions (planner.check).
+
+    τ = τ_g + τ_S + N_S τ_h
+
+τ_g is the arms' own weight (Pinocchio's generalised gravity): zero for the paper's
+planar arms, whose joints all turn about the vertical; for Valkyrie's 10-11 N·m at
+the shoulders and 6.8 N·m at the elbows at the start.
 """
 
 from __future__ import annotations
@@ -12,12 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from planner import contact, statics, torque
-from planner.contact import ACTIVE_FORCE
-from planner.model import Robot
+from planner import statics, torque
+from planner.contact import ACTIVE_FORCE, ContactGeometry
+from planner.model import Robot, joint_axis
 from planner.scene import Scene
-
-_Z = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -25,12 +29,12 @@ class Support:
     """One candidate at one configuration: its geometry, force and point Jacobian.
 
     Attributes:
-        geometry: where the link stands against its edge (Eq. 5).
+        geometry: where the link stands against its edge or rim (Eq. 5).
         force: (3,) N, on the robot (Eq. 8).
         jacobian: (3, n), translational, at the link-axis point the force acts on.
     """
 
-    geometry: contact.ContactGeometry
+    geometry: ContactGeometry
     force: np.ndarray
     jacobian: np.ndarray
 
@@ -40,7 +44,7 @@ def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> lis
     out = []
     for c, g in zip(candidates, gamma):
         M = data.oMi[c.joint]
-        geo = contact.geometry(c, M.rotation, M.translation, M.rotation @ _Z)
+        geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(robot.model.joints[c.joint]))
         J = robot.point_jacobian(data, c.joint, geo.axis_point)
         out.append(Support(geo, np.asarray(geo.force(float(g)), dtype=float), J))
     return out
@@ -55,8 +59,15 @@ def hand_jacobians(robot: Robot, scene: Scene, data: pin.Data) -> list[np.ndarra
     return [pin.getFrameJacobian(robot.model, data, robot.frame_id(a.palm), pin.LOCAL_WORLD_ALIGNED) for a in scene.arms]
 
 
-def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray]):
-    """Eqs. 7-11: (τ, τ_S, τ_h, N_S) with τ = τ_S + N_S τ_h.
+def gravity_torque(robot: Robot, scene: Scene, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """τ_g (N·m): what holds the arms against the scene's gravity (Pinocchio's generalised gravity)."""
+    if not np.array_equal(robot.model.gravity.linear, scene.gravity):
+        robot.model.gravity.linear = np.asarray(scene.gravity, dtype=float)
+    return np.array(pin.computeGeneralizedGravity(robot.model, data, np.asarray(q, dtype=float)))
+
+
+def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray], q):
+    """Eqs. 7-11 with gravity: (τ, τ_S, τ_h, N_S, τ_g) with τ = τ_g + τ_S + N_S τ_h.
 
     `jacobians` and `forces` are each candidate's 3×n point Jacobian and force on
     the robot; those with γ above ACTIVE_FORCE span N_S. Needs computeJointJacobians
@@ -65,7 +76,8 @@ def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: n
     tau_s = torque.support_torque(jacobians, forces, robot.nq)
     tau_h = torque.object_torque(hand_jacobians(robot, scene, data), h_c)
     N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
-    return torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S
+    tau_g = gravity_torque(robot, scene, data, q)
+    return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S, tau_g
 
 
 class Controller:
@@ -82,4 +94,4 @@ class Controller:
         hands = hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(hands, (hands[0] + hands[1]) / 2, self.scene.object_wrench)
         sup = supports(self.robot, data, self.candidates, gamma)
-        return eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c)[0]
+        return eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c, q)[0]

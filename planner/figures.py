@@ -41,9 +41,10 @@ def figures(steps: Sequence[Evaluation], scene: Scene, out: Path) -> None:
         for k in ev.contacts:
             if k.gamma > ACTIVE_FORCE:
                 ax.plot(*k.env_point[:2], "o", color=col, ms=8, mec="k")
-    edges = [k.env_point for k in steps[0].contacts]
     ax.plot(scene.wall_x, [scene.wall_y] * 2, "k-", lw=1, alpha=0.3)
-    ax.plot([e[0] for e in edges], [e[1] for e in edges], "ks", ms=6)
+    for port in scene.ports.values():  # seen from above, a port is its diameter in the wall
+        ends = port.edges().values()
+        ax.plot(list(ends), [scene.wall_y] * 2, "s-", color="0.2", lw=3 if port.round else 0, ms=6)
     ax.add_patch(Polygon(polygon, closed=True, fill=False, ec="0.3"))
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")

@@ -13,12 +13,26 @@ branch. With casadi's signs (λ > 0: the upper bound holds):
 - inactive, touching, and λ_γ > 0 on its γ = 0 bound: force would help, so the
   candidate is engaged.
 The search starts from the candidates loaded at the last waypoint plus those
-touching now, and follows these switches.
+touching now, and follows these switches. Three rules, each found by a failure on
+Valkyrie's round rims, where a forearm drifts off its rim between waypoints (so
+"touching" is empty) and the first contact must be found from nothing:
+1. The queue covers every mode: the first guesses, then every candidate active (the
+   switch rule releases those that want to leave), then the rest, fewest active
+   first. With only the first guesses, a waypoint whose no-contact mode became
+   infeasible had nothing left to try, and IPOPT took every contact waypoint (70-190 ms).
+2. All-active goes first when a row that a support force relaxes (the ZMP circle, a
+   torque limit) was active at the last waypoint and nothing was loaded: contact is
+   then likely needed now. The engaging waypoint went from 32 ms to 5 ms.
+3. A solved mode whose switch leads back to a mode already tried is kept (flagged
+   `stationary=False`): it is a feasible, locally optimal solution of its mode, only
+   not strongly stationary. Before, a both-active solution whose release failed was
+   thrown away, and the waypoint failed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 
@@ -39,6 +53,27 @@ def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
     """
     loaded = gamma_prev > ACTIVE_FORCE
     return [tuple(bool(b) for b in loaded | (phi < TOUCHING)), tuple(bool(b) for b in loaded)]
+
+
+def order(nlp: ContactNLP, phi: np.ndarray, gamma_prev: np.ndarray, warm: Solution | None) -> list[Mode]:
+    """The modes to try, in order (rules 1 and 2 of the module docstring)."""
+    k = len(gamma_prev)
+    everything = (True,) * k
+    queue = first_modes(phi, gamma_prev)
+    if warm is not None and not np.any(gamma_prev > ACTIVE_FORCE) and _relaxable_active(nlp, warm):
+        queue = [everything, *queue]
+    rest = sorted(itertools.product((False, True), repeat=k), key=sum)
+    return [*queue, everything, *(m for m in rest if m != everything)]
+
+
+def _relaxable_active(nlp: ContactNLP, warm: Solution) -> bool:
+    """Whether the ZMP row or a torque row held at the warm start (a nonzero multiplier).
+
+    The rows before the bar's are the same in the waypoint and the terminal NLP
+    (planner.nlp), so a warm start from either names them by the same index.
+    """
+    rows = nlp.relaxable_rows
+    return bool(rows.size) and len(warm.lam_g) > rows.max() and bool(np.any(np.abs(warm.lam_g[rows]) > TOL_DUAL))
 
 
 def switched(nlp: ContactNLP, mode: Mode, res: Solution) -> Mode | None:
@@ -74,15 +109,15 @@ def solve(
     """
     lay = nlp.layout
     if warm is None:
-        x0 = lay.zeros()
+        x0 = nlp.start_x(theta)
         phi = nlp.phi(x0, theta)
     else:
         x0 = lay.without_slack(warm.x)
         if not repeat_step:
             x0[lay.dtheta] = 0.0
         phi = warm.g[nlp.phi_rows]  # the last solution's q is θ_k, so its rows hold φ(θ_k)
-    queue, tried = first_modes(phi, lay.forces(x0)), set()
-    seconds, iterations, res = 0.0, 0, None
+    queue, tried = order(nlp, phi, lay.forces(x0), warm), set()
+    seconds, iterations, res, kept = 0.0, 0, None, None
     while queue and len(tried) < MAX_MODES:
         mode = queue.pop(0)
         if mode in tried:
@@ -96,5 +131,10 @@ def solve(
         nxt = switched(nlp, mode, res)
         if nxt is None:
             return dataclasses.replace(res, seconds=seconds, iterations=iterations)
+        kept = kept or res
+        if nxt in tried:  # rule 3: the switch leads back; the feasible solution stands
+            break
         queue.insert(0, nxt)
+    if kept is not None:
+        return dataclasses.replace(kept, seconds=seconds, iterations=iterations, stationary=False)
     return dataclasses.replace(res, success=False, seconds=seconds, iterations=iterations, mode=None)

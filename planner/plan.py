@@ -142,8 +142,12 @@ class Plan:
 
     @property
     def final_error(self) -> float:
-        """m, from where the bar ends to the goal."""
-        return float(np.linalg.norm(self.closest - self.goal)) if self.goal is not None else math.nan
+        """m, from where the bar ends to the goal at the working height (the arm plane's, or the scene's)."""
+        solved = [w for w in self.waypoints if w.solved]
+        if self.goal is None or not solved:
+            return math.nan
+        ev = solved[-1].evaluation
+        return float(np.linalg.norm(np.array([*self.goal, ev.object_desired[2]]) - ev.object))
 
     @property
     def reached(self) -> bool:
@@ -174,14 +178,14 @@ class Planner:
         self.world, self.options = world, options
         self.robot, self.scene, self.candidates = world.robot, world.scene, list(world.candidates)
         self.q_start = world.q_start
-        self.nlp = ContactNLP(self.robot, self.scene, self.candidates, options)
-        self.checker = Checker(self.robot, self.scene, self.candidates)
+        self.nlp = ContactNLP(self.robot, self.scene, self.candidates, options, grasp=world.grasp)
+        self.checker = Checker(self.robot, self.scene, self.candidates, grasp=world.grasp)
         self._fallback = None
 
     def fallback(self) -> ContactNLP:
         if self._fallback is None:
             opts = Options(solver="ipopt", balance=self.options.balance, torque_limits=self.options.torque_limits)
-            self._fallback = ContactNLP(self.robot, self.scene, self.candidates, opts)
+            self._fallback = ContactNLP(self.robot, self.scene, self.candidates, opts, grasp=self.world.grasp)
         return self._fallback
 
     def solve_waypoint(

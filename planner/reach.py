@@ -3,7 +3,8 @@
 A grid of cells (5 cm) over the area the arms can reach holding the bar: the bar's
 centre c is the midpoint of two palms, each within its arm's length of its
 shoulder, so |c − s̄| ≤ R with s̄ the shoulders' midpoint and R the shorter arm's
-length; and c_y ≥ wall_y + the palm's radius (both palms in front of the wall).
+length; and c_y ≥ wall_y + the palm's radius, or the bar's for spatial arms (both
+grasp points in front of the wall).
 
 Cells are solved outward from the bar's own cell, a breadth-first wave: each from the
 solved neighbour it was reached from, by one terminal solve (planner.settle's NLP,
@@ -127,7 +128,7 @@ def area(planner) -> tuple[np.ndarray, float, float]:
         shoulders.append(np.array(model.jointPlacements[chain[0]].translation[:2]))
         reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in chain[1:])
         lengths.append(reach + float(np.linalg.norm(model.frames[palm].placement.translation)))
-        radii.append(robot.radius(_link_of(robot, joint)))
+        radii.append(robot.radius(_link_of(robot, joint)) if robot.planar else scene.object_radius)
     return (shoulders[0] + shoulders[1]) / 2, min(lengths), scene.wall_y + max(radii)
 
 
@@ -154,7 +155,7 @@ class ReachMap:
                 self.cells[(i, j)] = Cell(c, bool(np.linalg.norm(c - centre) <= radius + 1e-9 and y >= y_min - 1e-9))
         self.root = min(self.cells, key=lambda ij: float(np.linalg.norm(self.cells[ij].centre - bar)))
         root = self.cells[self.root]
-        x0 = np.concatenate([np.zeros(planner.robot.nq), np.asarray(gamma) / self.nlp.layout.force_scale, [0.0]])
+        x0 = self.nlp.start_x(self.start, gamma)
         root.solution = Solution(x0, self.start, np.asarray(gamma), 0.0, ev_rows(self, x0), x0 * 0, np.zeros(0), True, "", 0, 0.0)
         root.bar, root.error = bar, float(np.linalg.norm(bar - root.centre))
         self.queue, self.seen = deque([self.root]), {self.root}
@@ -250,6 +251,4 @@ class ReachMap:
 
 def ev_rows(rmap: ReachMap, x: np.ndarray) -> np.ndarray:
     """The terminal NLP's rows at x from the start: what a warm start reads φ from."""
-    nlp = rmap.nlp
-    terminal = Terminal(W_OBJECT, W_MOTION, 10.0, 1.0)
-    return np.asarray(nlp.g_fun(x, nlp.params(rmap.start, np.zeros(2), terminal=terminal))).ravel()
+    return rmap.nlp.rows(x, rmap.start, np.zeros(2), terminal=Terminal(W_OBJECT, W_MOTION, 10.0, 1.0))

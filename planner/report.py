@@ -63,6 +63,7 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
                 "tau": _list(ev.tau),
                 "tau_support": _list(ev.tau_support),
                 "tau_object": _list(ev.tau_object),
+                "tau_gravity": _list(ev.tau_gravity),
                 "solve_ms": w.solve_ms,
                 "iterations": w.iterations,
             }
@@ -71,6 +72,7 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
     return {
         "scene": scene.name,
         "urdf": assets.shown(robot.urdf),
+        "robot": assets.shown(robot.description or robot.urdf),
         "solver": options.solver,
         "balance": options.balance,
         "torque_limits": options.torque_limits,

@@ -68,8 +68,9 @@ def terminal_nlp(planner, solver: str) -> ContactNLP:
     cache = planner.__dict__.setdefault("_terminal", {})
     if solver not in cache:
         o = planner.options
+        options = Options(solver, o.balance, o.torque_limits)
         cache[solver] = ContactNLP(
-            planner.robot, planner.scene, planner.candidates, Options(solver, o.balance, o.torque_limits), terminal=True
+            planner.robot, planner.scene, planner.candidates, options, terminal=True, grasp=planner.world.grasp
         )
     return cache[solver]
 

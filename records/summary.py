@@ -66,7 +66,7 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         raise RecordingError(f"{path}: no message could be read")
     world = load_world(recording.scene_of(path, scene_name))
     scene, robot, candidates = world.scene, world.robot, world.candidates
-    checker = Checker(robot, scene, candidates)
+    checker = Checker(robot, scene, candidates, grasp=world.grasp)
     approval, states = _motion(records)
     n, k = robot.nq, len(candidates)
     steps = []

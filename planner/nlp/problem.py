@@ -1,28 +1,43 @@
 """The contact-implicit NLP of one waypoint (Eqs. 5-6), in casadi.
 
-Variables x = [δθ, γ̃, s̃], scaled so each is O(1): γ = F γ̃ with F = m_o g, and
-s = S s̃ with S = 1e-3 N·m. Parameters p = [θ_k, p_o^d (x, y), L, w3].
+Variables x = [δθ, γ̃, ψ, s̃], scaled so each is O(1): γ = F γ̃ with F = m_o g, and
+s = S s̃ with S = 1e-3 N·m; ψ are the candidates' own (a round rim's angle, one per
+forearm; the paper's edges have none). Parameters p = [θ_k, p_o^d (x, y), w3, m, μ,
+the grasp's reference] (+ terminal ones, below): m the contact mode's mask and μ = 1
+when it is given (0: the full NLP, below).
 
     minimise  w1‖p_o^d − p_o‖² + w2‖δθ‖² + w3 s            (Eq. 6, the paper's)
               + w_f ‖γ/F‖²                                  (ours: least force)
               + w_b (Σγ_left − Σγ_right)²/F²                (ours: --balance uniform)
+              + w_a ‖x̂ × (p_R − p_L)/2‖²                   (ours: the bar level and lateral)
     subject to
         g(q) = 0                     the hands keep their grasp on the bar
-        φ(q) ≥ 0, 0 ≤ t(q) ≤ 1       non-penetration, contact on the link (Eq. 5)
+        φ(q, ψ) ≥ 0, contact rows    non-penetration, contact on the link (Eq. 5;
+                                     planner.contact, planner.rim)
         γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
-        r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle
+        r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle (Eqs. 1-4)
         r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
         θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
         wall: elbows behind it, wrists and hands in front of it
-        |τ_S| + ‖τ_h‖ ≤ τ_max        (ours) torque limits, Eqs. 7-11
+        torque limits (ours), Eqs. 7-11
 
-with q = θ_k + δθ. The torque row is conservative: the projector N_S of Eq. 11
-does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖.
+with q = θ_k + δθ. Two robots, one NLP (`Robot.planar`, planner.nlp.constraints):
+- the paper's planar arms: g(q) = (‖p_h2 − p_h1‖² − L²)/2L in the arm plane, p_o its
+  (x, y), and the torque row written conservatively, |τ_S| + ‖τ_h‖ ≤ τ_max: the
+  projector N_S of Eq. 11 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖;
+- spatial arms (Valkyrie): g(q) the 6-D weld of the grasp frames, p_o^d at the scene's
+  working height (a 3-D error), and Eq. 10 exactly, with gravity:
+      −τ_max ≤ τ_g + τ_S + N_S(m) τ_h ≤ τ_max.
+  The conservative row is infeasible there at once: at the start, holding the 30 kg
+  bar, ‖τ_h‖ = 121 N·m (the shoulder pitch's 65 and the elbows' 54 among it), far
+  above the wrists' 14 N·m. N_S depends on which supports are active: the mode's mask
+  m (a parameter, exact for the mode); the full NLP, which IPOPT solves without a
+  mode, uses the smooth m_k = γ_k / (γ_k + ε), ε = MASK_FORCE.
 
 The terminal variant (`terminal=True`, the settle phase and the closest point,
 planner.settle) has the same variables and rows, with p extended by [w_o, w_m, ρ, d]:
 
-    minimise  w_o‖g − p_o‖² + w_m‖δθ‖² + w3 s + w_f ‖γ/F‖² (+ w_b …)
+    minimise  w_o‖g − p_o‖² + w_m‖δθ‖² + w3 s + w_f ‖γ/F‖² (+ w_b …, w_a …)
     with r_o's row replaced by
         ρ² − ‖g − p_o‖² ≥ 0            never farther from the goal g than ρ (the error at θ_k)
         d² − ‖p_o − p_o(θ_k)‖² ≥ 0      the bar moves at most d in one step
@@ -45,9 +60,11 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from planner import statics
 from planner.compiled import compiled
@@ -55,9 +72,12 @@ from planner.contact import Candidate
 from planner.errors import PlanningError
 from planner.kinematics import Kinematics
 from planner.model import Robot
-from planner.nlp.constraints import Constraint, arm_chains, contact_rows, grasp_error, wall_rows
+from planner.nlp.constraints import Constraint, arm_chains, contact_rows, eq10, grasp_rows, wall_rows
 from planner.nlp.solution import SLACK_SCALE, Layout, Mode, Solution
 from planner.scene import Scene
+
+if TYPE_CHECKING:
+    from planner.grasp import Grasp
 
 #: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
 #: step with no status), and "regularize" needs ~10x the iterations; qpOASES
@@ -70,6 +90,8 @@ TOL_DUAL = 1e-6
 #: largest joint change in one waypoint (rad): a trust region that keeps every
 #: linearisation near its point, and a physical bound between 5 cm waypoints
 STEP_LIMIT = 0.4
+#: N: ε of the full NLP's smooth support mask γ/(γ + ε) in N_S (spatial arms; a mode gives it exactly)
+MASK_FORCE = 1e-2
 SOLVERS = ("sqp", "ipopt")
 BALANCES = ("none", "uniform")
 
@@ -128,30 +150,47 @@ def silenced_stdout():
 
 
 class ContactNLP:
-    """One waypoint's NLP, built once per (robot, scene, options) and solved many times."""
+    """One waypoint's NLP, built once per (robot, scene, options) and solved many times.
+
+    `grasp` is the hold the grasp rows keep (planner.grasp.Grasp, the world's): spatial
+    arms need it; the planar hold keeps the scene's bar length.
+    """
 
     def __init__(
-        self, robot: Robot, scene: Scene, candidates: list[Candidate], options: Options = Options(), terminal: bool = False
+        self,
+        robot: Robot,
+        scene: Scene,
+        candidates: list[Candidate],
+        options: Options = Options(),
+        terminal: bool = False,
+        grasp: Grasp | None = None,
     ):
         self.robot, self.scene, self.options, self.terminal = robot, scene, options, terminal
         self.candidates = list(candidates)
         self.chains = arm_chains(robot, scene, self.candidates)
+        self.planar = robot.planar
+        if grasp is None and not self.planar:
+            raise PlanningError("a spatial robot's NLP needs the world's grasp, which its 6-D weld keeps")
+        self.reference = np.array([scene.object_length]) if grasp is None else grasp.reference(self.planar)
         n, nc = robot.nq, len(self.candidates)
         self.n, self.nc = n, nc
-        self.layout = Layout(n, nc, scene.object_mass * float(-scene.gravity[2]))
+        self.layout = Layout(n, nc, scene.object_mass * float(-scene.gravity[2]), sum(c.extra for c in self.candidates))
+        lay = self.layout
 
-        x = ca.SX.sym("x", self.layout.size)
-        p = ca.SX.sym("p", n + 2 + 1 + 1 + (4 if terminal else 0))
-        dtheta, gamma_s, slack_s = x[self.layout.dtheta], x[self.layout.gamma], x[self.layout.slack]
-        theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 3]
-        gamma = self.layout.force_scale * gamma_s
+        x = ca.SX.sym("x", lay.size)
+        p = ca.SX.sym("p", self._param_count())
+        dtheta, gamma_s, own, slack_s = x[lay.dtheta], x[lay.gamma], x[lay.own], x[lay.slack]
+        theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 2]
+        mask_given, fixed = p[n + 3 : n + 3 + nc], p[n + 3 + nc]
+        reference = p[n + 4 + nc : n + 4 + nc + len(self.reference)]
+        gamma = lay.force_scale * gamma_s
         slack = SLACK_SCALE * slack_s
         q = theta + dtheta
         kin = Kinematics(robot, q)
 
         cons = Constraint()
-        cons.add(grasp_error(kin, self.chains, p[n + 2]), 0.0, 0.0, "grasp")
-        geos = contact_rows(kin, candidates, cons)
+        grasp_rows(robot, kin, self.chains, reference, cons)
+        geos = contact_rows(kin, self.candidates, cons, own)
         phi = ca.vertcat(*[g.phi for g in geos])
         cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
 
@@ -159,27 +198,15 @@ class ContactNLP:
         center = (hands[0] + hands[1]) / 2
         h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
         on_robot = statics.on_robot(hands, h_c)
-        supports = [
-            (geo.axis_point, geo.force(gamma[k]), ca.DM.zeros(3)) for k, (c, geo) in enumerate(zip(candidates, geos))
-        ]
+        supports = [(geo.axis_point, geo.force(gamma[k]), ca.DM.zeros(3)) for k, geo in enumerate(geos)]
         zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
         zmp_err = zmp - ca.DM(scene.zmp_desired)
         cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
-        obj_err = p_des - center[:2]
-        if terminal:
-            w_object, w_motion, radius, bar_step = (p[n + 4 + i] for i in range(4))
-            cons.add(radius**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "the bar no farther from the goal")
-            before = Kinematics(robot, theta)
-            center_before = (before.frame(self.chains[0].palm).p + before.frame(self.chains[1].palm).p) / 2
-            cons.add(bar_step**2 - ca.sumsqr(center[:2] - center_before[:2]), 0.0, ca.inf, "the bar's step")
-        else:
-            w_object, w_motion = scene.weights.object, scene.weights.motion
-            cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
         wall_rows(robot, scene, kin, self.chains, cons)
 
-        if options.torque_limits:
+        if options.torque_limits and self.planar:
             tau_s = 0
-            for k, (c, geo) in enumerate(zip(candidates, geos)):
+            for k, (c, geo) in enumerate(zip(self.candidates, geos)):
                 tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(gamma[k]))
             tau_h = 0
             for i, chain in enumerate(self.chains):
@@ -190,6 +217,26 @@ class ContactNLP:
                 name = f"torque limit {robot.joint_names[j]}"
                 cons.add(tau_s[j] + margin, -ca.inf, limit[j], name)
                 cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
+        elif options.torque_limits:
+            mask = fixed * mask_given + (1 - fixed) * gamma / (gamma + MASK_FORCE)
+            tau = eq10(kin, robot, self.chains, self.candidates, geos, gamma, h_c, mask, scene.gravity)["tau"]
+            for j in range(n):
+                cons.add(tau[j] / robot.effort_limit[j], -1.0, 1.0, f"torque limit {robot.joint_names[j]}")
+
+        # the bar's rows last: every row before them is the same in the waypoint and the
+        # terminal NLP, so a solution of one warm-starts the other row for row (planner.modes)
+        obj_err = self._object_error(p_des, center)
+        if terminal:
+            tail = n + 4 + nc + len(self.reference)
+            w_object, w_motion, radius, bar_step = (p[tail + i] for i in range(4))
+            cons.add(radius**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "the bar no farther from the goal")
+            before = Kinematics(robot, theta)
+            center_before = (before.frame(self.chains[0].palm).p + before.frame(self.chains[1].palm).p) / 2
+            moved = center[:2] - center_before[:2] if self.planar else center - center_before
+            cons.add(bar_step**2 - ca.sumsqr(moved), 0.0, ca.inf, "the bar's step")
+        else:
+            w_object, w_motion = scene.weights.object, scene.weights.motion
+            cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
 
         w = scene.weights
         cost = w_object * ca.sumsqr(obj_err) + w_motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
@@ -197,6 +244,9 @@ class ContactNLP:
             left = sum(gamma_s[k] for k in self.chains[0].candidates)
             right = sum(gamma_s[k] for k in self.chains[1].candidates)
             cost = cost + w.balance * (left - right) ** 2
+        if w.axis > 0:
+            # the bar's ends' offset from a level, lateral bar about its centre: a tilt θ moves each by (L/2) sin θ
+            cost = cost + w.axis * ca.sumsqr(ca.cross(ca.DM([1.0, 0.0, 0.0]), (hands[1] - hands[0]) / 2))
 
         self.x, self.p = x, p
         self.f = cost
@@ -204,8 +254,10 @@ class ContactNLP:
         self.lbg = np.array(cons.lb, dtype=float)
         self.ubg = np.array(cons.ub, dtype=float)
         self.row_names = cons.names
-        self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in candidates])
+        self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in self.candidates])
         self.complementarity_row = cons.names.index("complementarity s - gamma.phi")
+        #: rows a support force relaxes: the ZMP circle and the torque limits (planner.modes)
+        self.relaxable_rows = np.array([i for i, r in enumerate(cons.names) if r.startswith(("ZMP", "torque limit"))], int)
         self.phi_fun = ca.Function("phi", [x, p], [phi])
         self.g_fun = ca.Function("g", [x, p], [self.g])
         self.f_fun = ca.Function("f", [x, p], [cost])
@@ -213,16 +265,46 @@ class ContactNLP:
         self._derivatives = None
         self._solver = self._make_solver(options.solver)
 
+    def _param_count(self) -> int:
+        return self.n + 2 + 1 + self.nc + 1 + len(self.reference) + (4 if self.terminal else 0)
+
+    def _object_error(self, p_des, center):
+        """p_o^d − p_o: in the arm plane (planar), or in 3-D at the scene's working height."""
+        if self.planar:
+            return p_des - center[:2]
+        return ca.vertcat(p_des - center[:2], self.scene.object_height - center[2])
+
+    def start_x(self, theta: np.ndarray, gamma: np.ndarray | None = None) -> np.ndarray:
+        """x at θ_k itself: δθ = 0, the given forces (default none), each rim's ψ at its point nearest the forearm."""
+        lay = self.layout
+        x = lay.zeros()
+        if gamma is not None:
+            x[lay.gamma] = np.asarray(gamma, dtype=float) / lay.force_scale
+        if lay.extra:
+            model = self.robot.model
+            data = model.createData()
+            pin.forwardKinematics(model, data, np.asarray(theta, dtype=float))
+            own = [c.geometry(data.oMi[c.joint].rotation, data.oMi[c.joint].translation).psi for c in self.candidates if c.extra]
+            x[lay.own] = own
+        return x
+
     def bounds(self, theta: np.ndarray, step_limit: float = STEP_LIMIT) -> tuple[np.ndarray, np.ndarray]:
         """The box on x: joint limits and the step limit on δθ; γ̃ ≥ 0 and s̃ ≥ 0."""
-        lbx = np.concatenate([np.maximum(self.robot.q_min - theta, -step_limit), np.zeros(self.nc + 1)])
-        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, step_limit), np.full(self.nc + 1, np.inf)])
+        extra = self.layout.extra
+        lbx = np.concatenate(
+            [np.maximum(self.robot.q_min - theta, -step_limit), np.zeros(self.nc), np.full(extra, -np.inf), [0.0]]
+        )
+        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, step_limit), np.full(self.nc + extra + 1, np.inf)])
         return lbx, ubx
 
     def phi(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """φ (m) of every candidate at q = θ + δθ."""
         terminal = Terminal(0.0, 0.0, 1.0, 1.0) if self.terminal else None  # φ does not depend on them
         return np.asarray(self.phi_fun(x, self.params(theta, np.zeros(2), terminal=terminal))).ravel()
+
+    def rows(self, x: np.ndarray, theta: np.ndarray, p_des: np.ndarray, mode: Mode | None = None, terminal=None) -> np.ndarray:
+        """g(x) at θ_k = theta: every row's value (a warm start reads φ from it)."""
+        return np.asarray(self.g_fun(x, self.params(theta, p_des, terminal=terminal, mode=mode))).ravel()
 
     def _make_solver(self, kind: str):
         common = {"print_time": False, "error_on_fail": False}
@@ -257,14 +339,24 @@ class ContactNLP:
         return ca.nlpsol("sqp", "sqpmethod", self.nlp, {**opts, "hess_lag": hess, "jac_fg": jac})
 
     def params(
-        self, theta: np.ndarray, p_des: np.ndarray, w_slack: float | None = None, terminal: Terminal | None = None
+        self,
+        theta: np.ndarray,
+        p_des: np.ndarray,
+        w_slack: float | None = None,
+        terminal: Terminal | None = None,
+        mode: Mode | None = None,
     ) -> np.ndarray:
-        """p = [θ_k, p_o^d (the goal g, terminal), L, w3] (+ [w_o, w_m, ρ, d], terminal)."""
+        """p = [θ_k, p_o^d (the goal g, terminal), w3, m, μ, grasp reference] (+ [w_o, w_m, ρ, d], terminal).
+
+        m is the mode's mask (1: active) and μ = 1 with a mode; without one (the full
+        NLP) μ = 0 and N_S takes the smooth mask.
+        """
         w3 = self.scene.weights.slack if w_slack is None else w_slack
         if self.terminal != (terminal is not None):
             raise PlanningError("a terminal NLP is solved with its Terminal parameters, a waypoint NLP without")
         tail = [] if terminal is None else [terminal.w_object, terminal.w_motion, terminal.radius, terminal.bar_step]
-        return np.concatenate([theta, p_des, [self.scene.object_length, w3], tail])
+        mask = np.zeros(self.nc) if mode is None else np.array(mode, dtype=float)
+        return np.concatenate([theta, p_des, [w3], mask, [0.0 if mode is None else 1.0], self.reference, tail])
 
     def solve(
         self,
@@ -277,7 +369,7 @@ class ContactNLP:
         terminal: Terminal | None = None,
         step_limit: float = STEP_LIMIT,
     ) -> Solution:
-        """Solve once from x0 (default: all zeros, the paper's start), θ_k = theta, p_o^d = p_des.
+        """Solve once from x0 (default: `start_x`, δθ = 0 and γ = 0, the paper's start), θ_k = theta, p_o^d = p_des.
 
         `multipliers` (lam_x, lam_g) warm-start SQP's duals. `mode` (one bool per
         candidate) pins the contact state through bounds alone: an active candidate
@@ -297,10 +389,10 @@ class ContactNLP:
                     ubg[self.phi_rows[k]] = 0.0
                 else:
                     ubx[lay.gamma.start + k] = 0.0
-        args = {"p": self.params(theta, p_des, w_slack, terminal), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        args = {"p": self.params(theta, p_des, w_slack, terminal, mode), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         # inside the box: θ_k may sit a rounding error past a joint limit, and an
         # SQP step of 1e-8 is below what the QP solvers resolve
-        args["x0"] = np.clip(lay.zeros() if x0 is None else x0, lbx, ubx)
+        args["x0"] = np.clip(self.start_x(theta) if x0 is None else x0, lbx, ubx)
         if multipliers is not None and self.options.solver == "sqp":
             args["lam_x0"], args["lam_g0"] = multipliers
         t0 = time.perf_counter()

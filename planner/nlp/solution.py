@@ -19,19 +19,26 @@ Mode = tuple[bool, ...]
 
 @dataclass(frozen=True)
 class Layout:
-    """x = [δθ (n, rad), γ̃ (k), s̃ (1)], scaled so that each is O(1).
+    """x = [δθ (n, rad), γ̃ (k), ψ (extra, rad), s̃ (1)], scaled so that each is O(1).
 
     γ = force_scale · γ̃ in N, with force_scale = m_o g (the bar's weight), and
-    s = SLACK_SCALE · s̃ in N·m.
+    s = SLACK_SCALE · s̃ in N·m. ψ are the candidates' own variables: a round port's
+    rim angle per forearm (planner.rim); the paper's edges have none.
     """
 
     n: int  # joints
     k: int  # contact candidates
     force_scale: float  # N
+    extra: int = 0  # the candidates' own variables
 
     @property
     def size(self) -> int:
-        return self.n + self.k + 1
+        return self.n + self.k + self.extra + 1
+
+    @property
+    def own(self) -> slice:
+        """The candidates' own variables (ψ)."""
+        return slice(self.n + self.k, self.n + self.k + self.extra)
 
     @property
     def dtheta(self) -> slice:
@@ -43,7 +50,7 @@ class Layout:
 
     @property
     def slack(self) -> int:
-        return self.n + self.k
+        return self.n + self.k + self.extra
 
     def zeros(self) -> np.ndarray:
         return np.zeros(self.size)
@@ -85,6 +92,9 @@ class Solution:
         iterations: solver iterations, summed over the solves that made this one.
         seconds: solver time, summed likewise.
         mode: the contact mode it was solved in; None for the full NLP.
+        stationary: False for a mode's solution kept though the switch rule asked for a
+            mode already tried (planner.modes): feasible and locally optimal for its
+            mode, not strongly stationary for the complementarity problem.
     """
 
     x: np.ndarray
@@ -99,3 +109,4 @@ class Solution:
     iterations: int
     seconds: float
     mode: Mode | None = None
+    stationary: bool = True
