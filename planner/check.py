@@ -183,7 +183,7 @@ class Checker:
             M = data.oMi[c.joint]
             geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(model.joints[c.joint]))
             f = np.asarray(geo.force(float(gamma[k])), dtype=float)
-            jacobians.append(robot.point_jacobian(data, c.joint, geo.axis_point))
+            jacobians.append(robot.point_jacobian(data, c.joint, geo.point))
             forces.append(f)
             clearances += c.clearances(geo)
             contacts.append(

@@ -31,7 +31,8 @@ class Support:
     Attributes:
         geometry: where the link stands against its edge or rim (Eq. 5).
         force: (3,) N, on the robot (Eq. 8).
-        jacobian: (3, n), translational, at the link-axis point the force acts on.
+        jacobian: (3, n), translational, at the support point (the link's surface point nearest
+            its edge or rim: Eq. 9's, which N_S of a 7-DOF arm depends on).
     """
 
     geometry: ContactGeometry
@@ -45,7 +46,7 @@ def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> lis
     for c, g in zip(candidates, gamma):
         M = data.oMi[c.joint]
         geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(robot.model.joints[c.joint]))
-        J = robot.point_jacobian(data, c.joint, geo.axis_point)
+        J = robot.point_jacobian(data, c.joint, geo.point)
         out.append(Support(geo, np.asarray(geo.force(float(g)), dtype=float), J))
     return out
 

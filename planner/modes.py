@@ -44,6 +44,8 @@ from planner.nlp.problem import TOL_DUAL
 TOUCHING = 1e-6
 #: mode-fixed solves per waypoint before giving up to the fallback
 MAX_MODES = 4
+#: the solver name of an IPOPT answer polished by SQP in its mode (`polish`)
+POLISHED = "ipopt+sqp"
 
 
 def first_modes(phi: np.ndarray, gamma_prev: np.ndarray) -> list[Mode]:
@@ -138,3 +140,19 @@ def solve(
     if kept is not None:
         return dataclasses.replace(kept, seconds=seconds, iterations=iterations, stationary=False)
     return dataclasses.replace(res, success=False, seconds=seconds, iterations=iterations, mode=None)
+
+
+def polish(nlp: ContactNLP, theta: np.ndarray, p_des: np.ndarray, res: Solution, terminal: Terminal | None = None) -> Solution:
+    """SQP in the contact mode a full-NLP answer (IPOPT's) identifies, started from that answer.
+
+    IPOPT solves the MPCC without a mode, to its own tolerances and, for spatial arms,
+    with the smooth support mask in N_S; at a torque limit its answer can fail the
+    check by a fraction of a N·m. The mode (γ > ACTIVE_FORCE: active) and the point it
+    found are what SQP needs to land on the mode's exact solution in a few iterations.
+    """
+    mode = tuple(bool(g > ACTIVE_FORCE) for g in res.gamma)
+    out = nlp.solve(theta, p_des, nlp.layout.without_slack(res.x), mode=mode, terminal=terminal)
+    stationary = out.success and switched(nlp, mode, out) is None
+    return dataclasses.replace(
+        out, seconds=res.seconds + out.seconds, iterations=res.iterations + out.iterations, stationary=stationary
+    )

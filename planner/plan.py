@@ -83,7 +83,7 @@ class Waypoint:
         slack: N·m, the complementarity slack.
         solve_ms: ms in the solvers (the fallback's included).
         iterations: solver iterations, summed likewise.
-        solver: "sqp" or "ipopt": which answered (or failed last).
+        solver: "sqp", "ipopt" or "ipopt+sqp" (IPOPT's answer polished by SQP in its mode): which answered (or failed last).
         evaluation: the check of (q, γ) with Pinocchio.
         phase: of the path, or of the settle after it.
     """
@@ -193,17 +193,25 @@ class Planner:
     ) -> tuple[Waypoint, Solution | None]:
         """Solve, check, and fall back to IPOPT (unless not `fallback`) when the first solver's answer does not hold.
 
+        An IPOPT answer that converged but does not verify (its N_S's smooth mask, or its
+        constraint tolerance, puts a torque a fraction of a N·m past its limit) is
+        polished: SQP in the contact mode it identifies, from it (planner.modes.polish).
+
         Returns the waypoint and, when it is solved, the solution that warm-starts the next.
         """
         if not np.all(np.isfinite(desired)) or desired.shape != (2,):
             raise PlanningError(f"waypoint {index}: the target must be two finite numbers (x, y), got {desired!r}")
-        attempts = [self.options.solver] + (["ipopt"] if self.options.solver == "sqp" and fallback else [])
+        attempts = [self.options.solver] + (["ipopt", modes.POLISHED] if self.options.solver == "sqp" and fallback else [])
         total_ms, iters, reasons = 0.0, 0, []
         for name in attempts:
             # the fallback NLP is built on first need: building it costs ~30 SQP solves
-            problem = self.nlp if name == self.options.solver else self.fallback()
+            problem = self.nlp if name != "ipopt" or self.options.solver == "ipopt" else self.fallback()
             if name == "sqp":
                 res = modes.solve(problem, theta, desired, warm)
+            elif name == modes.POLISHED:
+                if not res.success:
+                    break  # IPOPT found no point to polish
+                res = modes.polish(problem, theta, desired, res)
             else:
                 x0 = warm.x if warm is not None and name == self.options.solver else None
                 res = problem.solve(theta, desired, x0)

@@ -76,19 +76,23 @@ def terminal_nlp(planner, solver: str) -> ContactNLP:
 
 
 def step(planner, index: int, theta: np.ndarray, warm: Solution | None, goal: np.ndarray, error: float):
-    """One settle step from θ_k: SQP over contact modes, then IPOPT; each checked.
+    """One settle step from θ_k: SQP over contact modes, then IPOPT, then IPOPT's answer polished; each checked.
 
     Returns (the Waypoint, solved or failed; the solution and NLP of the last attempt).
     """
     from planner.plan import Phase, Status, Waypoint
 
     terminal = Terminal(W_OBJECT, W_MOTION, error, planner.scene.waypoint_spacing)
-    attempts = [planner.options.solver] + (["ipopt"] if planner.options.solver == "sqp" else [])
+    attempts = [planner.options.solver] + (["ipopt", modes.POLISHED] if planner.options.solver == "sqp" else [])
     total_ms, iters, reasons = 0.0, 0, []
     for name in attempts:
-        nlp = terminal_nlp(planner, name)
+        nlp = terminal_nlp(planner, "ipopt" if name == "ipopt" else planner.options.solver)
         if name == "sqp":
             res = modes.solve(nlp, theta, goal, warm, terminal=terminal, repeat_step=False)
+        elif name == modes.POLISHED:
+            if not res.success:
+                break  # IPOPT found no point to polish
+            res = modes.polish(nlp, theta, goal, res, terminal=terminal)
         else:
             x0 = None if warm is None else np.concatenate([np.zeros(nlp.n), warm.x[nlp.n :]])
             res = nlp.solve(theta, goal, x0, terminal=terminal)

@@ -190,7 +190,10 @@ def eq10(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, ma
 
     - τ_g = Σ_b J_bᵀ m_b (−g): the arms' own weight (Pinocchio's generalised gravity;
       zero for the planar arms, whose joints all turn about the vertical);
-    - τ_S = Σ_k J_kᵀ (−f_k), J_k the 3×n translational Jacobian at the force's axis point (Eq. 9);
+    - τ_S = Σ_k J_kᵀ (−f_k), J_k the 3×n translational Jacobian at the support point, where
+      the forearm's surface meets the rim (Eq. 9). τ_S is the same at any point of the
+      force's line, N_S is not: a 7-DOF arm's J_k has rank 3, and moving the point mixes
+      its angular rows in (a planar arm's do not change its row space);
     - τ_h = Σ_i J_iᵀ h_Ci, J_i the 6×n hand Jacobian (Eq. 7);
     - N_S τ_h = τ_h − Σ_k m_k J_kᵀ (J_k J_kᵀ)⁻¹ J_k τ_h (Eq. 11), m_k ∈ {0, 1} the
       support's mask. The sum is the exact projector because no two candidates share a
@@ -205,7 +208,7 @@ def eq10(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, ma
         seen |= joints
     tau_s, jacobians = 0, []
     for k, (c, geo) in enumerate(zip(candidates, geos)):
-        J = kin.jacobian(c.joint, geo.axis_point)[:3, :]
+        J = kin.jacobian(c.joint, geo.point)[:3, :]
         jacobians.append(J)
         tau_s = tau_s + J.T @ (-geo.force(gamma[k]))
     tau_h = 0
