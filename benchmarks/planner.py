@@ -1,6 +1,6 @@
 """Planner benchmark: three solvers on the identical NLPs, side by side in one run.
 
-    python -m benchmarks.planner [--repeats 3] [--grid 5] [--timing 21] [--maps 5]
+    python -m benchmarks.planner [--scene paper|valkyrie] [--repeats 3] [--grid 5] [--timing 21] [--maps 5]
 
 - "planner": `--solver sqp` as shipped: casadi sqpmethod + qpOASES over contact
   modes (planner.modes), warm-started, every answer verified with Pinocchio, with
@@ -9,19 +9,25 @@
 - "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
 Each solves the same waypoint NLP (Eq. 6) and the same terminal NLP (the settle).
 
-1. The paper's path (9 waypoints), `--repeats` times: per-waypoint and plan time.
-2. Wide goals: a `--grid`² grid over ±15 cm sideways and 10 to 50 cm forward of the
-   bar's start, each a full plan from the start as the GUI plans it (path, then the
+1. The scene's path (9 waypoints), `--repeats` times: per-waypoint and plan time.
+2. Wide goals: a `--grid`² grid over the scene's work plane (`WIDE`: for the paper ±15 cm
+   sideways and 10 to 50 cm forward of the bar's start, for Valkyrie ±10 cm and 5 to
+   40 cm), each a full plan from the start as the GUI plans it (path, then the
    settle phase; the planner with the start's reach map, whose routes it follows where
    the straight path ends short, and also without it). Per solver: plans feasible, goals reached within goal_tolerance,
    the median final error and plan time. For every goal, the closest point
    (planner.closest: IPOPT from several starts, in every contact mode) gives the best
    final error any motion could reach; the planner's optimality gap is its final
    error less that.
-3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and without.
+3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and
+   without (for Valkyrie also the goal at its own path's end, which it can nearly reach).
 4. The reach map from the start, `--maps` times: its build time (measured first: the
    last one is the map the wide goals use).
-Writes the tables to BENCHMARKS.md.
+Writes the tables to BENCHMARKS.md, a section per scene.
+
+On Valkyrie the NLP is identical for the three solvers but for N_S's support mask:
+SQP solves each contact mode with the mode's exact mask, IPOPT and SLSQP the full NLP
+with the smooth γ/(γ + 0.01 N) (planner.nlp), as neither has a mode.
 """
 
 from __future__ import annotations
@@ -43,6 +49,10 @@ from planner.settle import terminal_nlp
 from planner.world import load_world
 
 PLANNER = "planner (sqp + fallback)"
+#: the wide goals' grid per scene: (sideways range, forward range) from the bar's start, m
+WIDE = {"paper": ((-0.15, 0.15), (0.10, 0.50)), "valkyrie": ((-0.10, 0.10), (0.05, 0.40))}
+#: the targets per scene (the issues'): per waypoint median (ms), the 40 cm (or the scene's own) plan (ms), IPOPT ratio
+TARGETS = {"paper": {"plan_ms": 30.0}, "valkyrie": {"per_ms": 3.0, "plan_ms": 60.0, "ipopt_ratio": 10.0}}
 
 
 class Slsqp:
@@ -119,7 +129,7 @@ def paper_path(solvers: dict, repeats: int) -> dict:
     return rows
 
 
-def wide_goals(solvers: dict, n: int, reach) -> tuple[np.ndarray, dict, np.ndarray]:
+def wide_goals(solvers: dict, n: int, reach, wide) -> tuple[np.ndarray, dict, np.ndarray]:
     """Every goal of the grid by every solver, and the closest point of each.
 
     The planner plans as the GUI does, with the reach map of the start (its routes
@@ -128,7 +138,8 @@ def wide_goals(solvers: dict, n: int, reach) -> tuple[np.ndarray, dict, np.ndarr
     """
     sqp = next(iter(solvers.values()))
     start = sqp.scene.object_start
-    goals = np.array([start + [dx, dy] for dy in np.linspace(0.10, 0.50, n) for dx in np.linspace(-0.15, 0.15, n)])
+    (x0, x1), (y0, y1) = wide
+    goals = np.array([start + [dx, dy] for dy in np.linspace(y0, y1, n) for dx in np.linspace(x0, x1, n)])
     variants = [(PLANNER, sqp, reach), ("planner, no reach map", sqp, None)]
     variants += [(name, p, None) for name, p in solvers.items() if p is not sqp]
     results = {name: [] for name, _, _ in variants}
@@ -154,12 +165,13 @@ def wide_goals(solvers: dict, n: int, reach) -> tuple[np.ndarray, dict, np.ndarr
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", default="paper", choices=sorted(WIDE))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--grid", type=int, default=5)
     ap.add_argument("--timing", type=int, default=21)
     ap.add_argument("--maps", type=int, default=5)
     args = ap.parse_args()
-    world = load_world("paper")
+    world = load_world(args.scene)
     scene = world.scene
     solvers = planners(world)
     sqp = solvers[PLANNER]
@@ -170,25 +182,37 @@ def main() -> None:
         t0 = time.perf_counter()
         m = ReachMap(sqp, sqp.q_start, np.zeros(len(sqp.candidates))).build()
         maps.append(time.perf_counter() - t0)
-    goals, wide, closest = wide_goals(solvers, args.grid, m)
+    goals, wide, closest = wide_goals(solvers, args.grid, m, WIDE[args.scene])
     far = scene.object_start + [0.0, 0.40]
-    timing, bare = [], []
+    own = scene.object_start + scene.path_displacement  # the scene's own path's end
+    timed = {"40 cm": far} if np.allclose(own, far) else {"40 cm": far, "the scene's path end": own}
+    timing = {k: ([], []) for k in timed}
+    last = {}
     for _ in range(args.timing):  # interleaved: with the map, as the GUI plans, and without
-        for rmap, out in ((m, timing), (None, bare)):
-            t0 = time.perf_counter()
-            last = sqp.plan_goal(far, reach=rmap)
-            out.append((time.perf_counter() - t0) * 1e3)
+        for name, goal in timed.items():
+            for rmap, out in zip((m, None), timing[name]):
+                t0 = time.perf_counter()
+                last[name] = sqp.plan_goal(goal, reach=rmap)
+                out.append((time.perf_counter() - t0) * 1e3)
+    ipopt_times = []
+    for _ in range(max(1, args.timing // 7)):  # IPOPT on the same goal, for the ratio (no reach map: it would take minutes)
+        t0 = time.perf_counter()
+        solvers["casadi ipopt"].plan_goal(own)
+        ipopt_times.append((time.perf_counter() - t0) * 1e3)
 
     tol = scene.goal_tolerance
     reachable = closest <= tol
     ours = wide[PLANNER]
     gap = np.array([r["error"] for r in ours]) - closest
     reached_of_reachable = np.mean([r["reached"] for r, ok in zip(ours, reachable) if ok]) if reachable.any() else np.nan
+    (sx0, sx1), (fy0, fy1) = WIDE[args.scene]
+    command = "python -m benchmarks.planner" + (f" --scene {args.scene}" if args.scene != "paper" else "")
     lines = [
-        f"`python -m benchmarks.planner --repeats {args.repeats} --grid {args.grid} --timing {args.timing} "
-        f"--maps {args.maps}`, {time.strftime('%Y-%m-%d')}.",
+        f"`{command} --repeats {args.repeats} --grid {args.grid} --timing {args.timing} --maps {args.maps}`, "
+        f"{time.strftime('%Y-%m-%d')}.",
         "",
-        f"Paper path (9 waypoints, the paper's r_o lag, no settle) x {args.repeats}:",
+        f"{'Paper' if args.scene == 'paper' else 'The scene' + chr(39) + 's'} path ({scene.waypoints} waypoints, "
+        f"{100 * np.linalg.norm(scene.path_displacement):.0f} cm, the paper's r_o lag, no settle) x {args.repeats}:",
         "",
         "| solver | per waypoint median (ms) | p95 | max | whole plan median (ms) | waypoints solved |",
         "|---|---|---|---|---|---|",
@@ -203,7 +227,8 @@ def main() -> None:
     lines += ["", "Median ratio to the planner, per waypoint: " + ratios]
     lines += [
         "",
-        f"Wide goals: {len(goals)} targets on a {args.grid} x {args.grid} grid, ±15 cm sideways and 10 to 50 cm forward",
+        f"Wide goals: {len(goals)} targets on a {args.grid} x {args.grid} grid, {100 * sx0:+.0f} to {100 * sx1:+.0f} cm "
+        f"sideways and {100 * fy0:.0f} to {100 * fy1:.0f} cm forward",
         f"of the bar's start, each a full plan from the start (path, then the settle phase). The closest point shows "
         f"{int(reachable.sum())} of them reachable within the goal tolerance ({1e3 * tol:.0f} mm).",
         "",
@@ -219,9 +244,10 @@ def main() -> None:
             f"{1e3 * np.median([r['error'] for r in rs]):.2f} | {np.median([r['ms'] for r in rs]):.1f} |"
         )
     ipopt_ms = np.median([r["ms"] for r in wide["casadi ipopt"]])
+    wide_ratio = ipopt_ms / np.median([r["ms"] for r in ours])
     lines += [
         "",
-        f"Median plan time, ipopt / planner: {ipopt_ms / np.median([r['ms'] for r in ours]):.1f}x.",
+        f"Median plan time, ipopt / planner: {wide_ratio:.1f}x.",
         f"Planner's optimality gap (its final error less the closest point's): median {1e3 * np.median(gap):.2f} mm, "
         f"max {1e3 * gap.max():.2f} mm.",
         "",
@@ -233,27 +259,57 @@ def main() -> None:
             f"| ({goal[0]:+.3f}, {goal[1]:.3f}) | {1e3 * r['error']:.2f} | {1e3 * c:.2f} | {1e3 * (r['error'] - c):.2f} |"
         )
     counts = m.counts()
-    lines += [
-        "",
-        f"40 cm goal ({far[0]:.2f}, {far[1]:.2f}), settle included, x {args.timing}: median {np.median(timing):.1f} ms "
-        f"(p90 {np.percentile(timing, 90):.1f}) with the reach map, {np.median(bare):.1f} ms without; it ends "
-        f"{1e3 * last.final_error:.1f} mm from the goal ({'reached' if last.reached else 'short: ' + last.shortfall}).",
+    lines.append("")
+    for name, goal in timed.items():
+        with_map, bare = timing[name]
+        plan = last[name]
+        lines.append(
+            f"{name[0].upper() + name[1:]} goal ({goal[0]:.2f}, {goal[1]:.2f}), settle included, x {args.timing}: median "
+            f"{np.median(with_map):.1f} ms (p90 {np.percentile(with_map, 90):.1f}) with the reach map, "
+            f"{np.median(bare):.1f} ms without; it ends {1e3 * plan.final_error:.1f} mm from the goal "
+            f"({'reached' if plan.reached else 'short: ' + plan.shortfall})."
+        )
+    n_ipopt, ipopt_median = len(ipopt_times), np.median(ipopt_times)
+    lines.append(f"IPOPT's plan to ({own[0]:.2f}, {own[1]:.2f}), no reach map, x {n_ipopt}: median {ipopt_median:.1f} ms.")
+    lines.append(
         f"Reach map from the start, x {args.maps}: median {np.median(maps):.2f} s (max {max(maps):.2f}); {len(m.xs)} x "
-        f"{len(m.ys)} cells at 5 cm: {counts['reached']} reached, {counts['short']} short, {counts['none']} no safe plan.",
-        "",
-        "Targets: reached >= 95% of the reachable: "
-        + ("met" if reached_of_reachable >= 0.95 else "**not met**")
-        + f" ({100 * reached_of_reachable:.0f}%); gap <= 5 mm on every goal: "
-        + ("met" if gap.max() <= 5e-3 else "**not met**")
-        + f" (max {1e3 * gap.max():.2f} mm); 40 cm plan <= 30 ms: "
-        + ("met" if np.median(timing) <= 30 else "**not met**")
-        + f" ({np.median(timing):.1f} ms); reach map <= 2 s: "
-        + ("met" if np.median(maps) <= 2.0 else "**not met**")
-        + f" ({np.median(maps):.2f} s).",
-    ]
+        f"{len(m.ys)} cells at 5 cm: {counts['reached']} reached, {counts['short']} short, {counts['none']} no safe plan."
+    )
+    lines += ["", _targets(args.scene, path, wide, reachable, reached_of_reachable, gap, timing, maps, wide_ratio)]
     text = "\n".join(lines)
     print(text)
-    write_section("Planner (`python -m benchmarks.planner`)", text)
+    heading = "Planner (`python -m benchmarks.planner`)" if args.scene == "paper" else f"Planner on Valkyrie (`{command}`)"
+    write_section(heading, text)
+
+
+def _targets(scene, path, wide, reachable, reached_of_reachable, gap, timing, maps, wide_ratio) -> str:
+    """The issue's targets for the scene, each met or not, with its number."""
+
+    def said(ok: bool) -> str:
+        return "met" if ok else "**not met**"
+
+    plan_ms = np.median(timing[list(timing)[-1]][0])  # the scene's own goal (Valkyrie), or the 40 cm one
+    share, map_s = reached_of_reachable, np.median(maps)
+    if scene == "paper":
+        return (
+            f"Targets: reached >= 95% of the reachable: {said(share >= 0.95)} ({100 * share:.0f}%); "
+            f"gap <= 5 mm on every goal: {said(gap.max() <= 5e-3)} (max {1e3 * gap.max():.2f} mm); 40 cm plan <= 30 ms: "
+            f"{said(plan_ms <= 30)} ({plan_ms:.1f} ms); reach map <= 2 s: {said(map_s <= 2.0)} ({map_s:.2f} s)."
+        )
+    t = TARGETS[scene]
+    per = np.median(path[PLANNER]["per"])
+    per_ratio = np.median(path["casadi ipopt"]["per"]) / per
+    success = {name: sum(r["reached"] for r in rs) for name, rs in wide.items()}
+    solved = {name: r["ok"] for name, r in path.items()}
+    equal = success[PLANNER] >= success["casadi ipopt"] and solved[PLANNER] >= solved["casadi ipopt"]
+    return (
+        f"Targets: median <= {t['per_ms']:g} ms per waypoint: {said(per <= t['per_ms'])} ({per:.2f} ms); "
+        f"<= {t['plan_ms']:g} ms for the scene's plan with settle: {said(plan_ms <= t['plan_ms'])} ({plan_ms:.1f} ms, with "
+        f"the reach map); >= {t['ipopt_ratio']:g}x faster than IPOPT at equal or better success: "
+        f"{said(min(per_ratio, wide_ratio) >= t['ipopt_ratio'] and equal)} ({per_ratio:.0f}x per waypoint, {wide_ratio:.0f}x "
+        f"per wide-goal plan; goals reached {success[PLANNER]} against {success['casadi ipopt']}, path waypoints "
+        f"{100 * solved[PLANNER]:.0f}% against {100 * solved['casadi ipopt']:.0f}%); reach map: {np.median(maps):.2f} s."
+    )
 
 
 if __name__ == "__main__":

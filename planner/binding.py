@@ -35,7 +35,7 @@ MIN_GAIN = 2e-4
 REACH_GAP = 1e-3
 #: rows that are not constraints of the world: the grasp is the task, the rest the settle's own,
 #: and a rim's "nearest rim point" rows define its variable ψ (planner.rim): relaxing them means nothing
-SETTLE_ROWS = ("grasp", "the bar no farther from the goal", "the bar's step")
+SETTLE_ROWS = ("grasp", "the bar no farther from the goal", "the bar's step", "object within r_o")
 MODEL_ROWS = ("complementarity", "nearest rim point")
 #: a rim's row: the forearm's axis crosses the wall on its mesh (planner.rim)
 MESH_AT_WALL = "the forearm's mesh at the wall "
@@ -49,7 +49,8 @@ def binding(planner, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np
     reach, q_arms = arms_alone(planner, res.q, goal)
     if e - reach < REACH_GAP:
         return [Binding("reach", _reach_words(planner, q_arms, reach), 0.0, "")]
-    scale = 1.0 / (2.0 * e * W_OBJECT)
+    # the cost ≈ w e²: the terminal NLP's w_o, or the waypoint NLP's w1 (a path's last solve)
+    scale = 1.0 / (2.0 * e * (W_OBJECT if nlp.terminal else scene.weights.object))
     out = {}
     for i, row in enumerate(nlp.row_names):
         lam = float(res.lam_g[i])

@@ -320,8 +320,14 @@ class Planner:
         theta = out[-1].q if out else begin
         done = settle.settle(self, theta, warm, goal, len(out), cancelled)
         plan = Plan(begin, tuple(out + done.waypoints), 0.0, goal, self.scene.goal_tolerance, settle=done.why)
-        if plan.feasible and not plan.reached and done.last is not None:
-            plan = dataclasses.replace(plan, binding=tuple(binding.binding(self, goal, *done.last)))
+        last = done.last
+        if last is None and warm is not None:
+            # no settle step verified (at the edge of reach the terminal NLP can be degenerate):
+            # what binds is read at the path's last solve instead
+            nlp = self.nlp if len(warm.lam_g) == len(self.nlp.lbg) else settle.terminal_nlp(self, self.options.solver)
+            last = (warm, nlp, out[-2].q if len(out) > 1 else begin)
+        if plan.feasible and not plan.reached and last is not None:
+            plan = dataclasses.replace(plan, binding=tuple(binding.binding(self, goal, *last)))
         return plan
 
     def _start(self, start: np.ndarray | None) -> np.ndarray:

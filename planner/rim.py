@@ -31,6 +31,7 @@ of magnitude γ in newtons (the paper's ½ left out, as in planner.contact).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -202,29 +203,35 @@ def geometry(c: RimCandidate, R, p, psi=None) -> RimGeometry:
 def nearest(a: np.ndarray, u: np.ndarray, c: RimCandidate) -> float:
     """rad: the rim angle ψ whose point is nearest the axis line a + s u.
 
-    d²(ψ) = ‖w‖² − (u·w)², w = e(ψ) − a, is a trigonometric polynomial of degree 2 in ψ:
-    at most two minima. The best of SAMPLES angles, then Newton's method on d²'(ψ) = 0,
-    finds the global one to machine precision.
+    With w₀ = c − a, α_i = w₀·e_i, β_i = u·e_i and the rim's radius R,
+
+        d²(ψ) = ‖w₀‖² + R² + 2R(α₁ cos ψ + α₂ sin ψ) − (u·w₀ + R(β₁ cos ψ + β₂ sin ψ))²,
+
+    a trigonometric polynomial of degree 2 in ψ: at most two minima. The best of
+    SAMPLES angles, then Newton's method on d²'(ψ) = 0 (in scalars: this runs at the
+    control rate), finds the global one to machine precision.
     """
     w0 = c.center - a
     R = c.port_radius
+    a1, a2 = float(w0 @ c.e1), float(w0 @ c.e2)
+    b1, b2, uw = float(u @ c.e1), float(u @ c.e2), float(u @ w0)
     ang = np.linspace(-np.pi, np.pi, SAMPLES, endpoint=False)
-    radial = np.outer(np.cos(ang), c.e1) + np.outer(np.sin(ang), c.e2)
-    w = w0 + R * radial
-    d2 = np.einsum("ij,ij->i", w, w) - (w @ u) ** 2
+    cs, sn = np.cos(ang), np.sin(ang)
+    d2 = 2 * R * (a1 * cs + a2 * sn) - (uw + R * (b1 * cs + b2 * sn)) ** 2
     psi = float(ang[int(np.argmin(d2))])
     for _ in range(NEWTON):
-        cs, sn = np.cos(psi), np.sin(psi)
-        e = R * (cs * c.e1 + sn * c.e2)
-        w, w1, w2 = w0 + e, R * (-sn * c.e1 + cs * c.e2), -e
-        uw, uw1, uw2 = u @ w, u @ w1, u @ w2
-        g = 2 * (w @ w1 - uw * uw1)
-        h = 2 * (w1 @ w1 + w @ w2 - uw1 * uw1 - uw * uw2)
+        cs, sn = math.cos(psi), math.sin(psi)
+        m = uw + R * (b1 * cs + b2 * sn)  # u·w
+        m1 = R * (b2 * cs - b1 * sn)  # its derivative
+        m2 = -R * (b1 * cs + b2 * sn)  # its second
+        g = 2 * R * (a2 * cs - a1 * sn) - 2 * m * m1
+        h = -2 * R * (a1 * cs + a2 * sn) - 2 * (m1 * m1 + m * m2)
         step = g / h if h > 0 else g  # off a minimum's basin: a gradient step
-        psi -= float(np.clip(step, -0.2, 0.2))
-        if abs(step) < 1e-15:
+        step = min(max(step, -0.2), 0.2)
+        psi -= step
+        if abs(step) < 1e-14:
             break
-    return float(np.arctan2(np.sin(psi), np.cos(psi)))
+    return math.atan2(math.sin(psi), math.cos(psi))
 
 
 def candidates(robot, scene) -> list[RimCandidate]:

@@ -92,6 +92,10 @@ TOL_DUAL = 1e-6
 STEP_LIMIT = 0.4
 #: N: ε of the full NLP's smooth support mask γ/(γ + ε) in N_S (spatial arms; a mode gives it exactly)
 MASK_FORCE = 1e-2
+#: SQP iterations per mode-fixed solve, by Robot.planar. The paper's first waypoint takes 21
+#: (at 15 it fell to IPOPT). Valkyrie's solves converge in 2-12, and a waypoint past its
+#: reach failed 4 modes x 30: at 15, 25 wide goals took 10.2 s instead of 25.9, the same plans.
+MAX_ITER = {True: 30, False: 15}
 SOLVERS = ("sqp", "ipopt")
 BALANCES = ("none", "uniform")
 
@@ -120,7 +124,8 @@ class Options:
     solver: str = "sqp"
     balance: str = "none"
     torque_limits: bool = True
-    max_iter: int = 30
+    #: SQP iterations per mode-fixed solve; None: the robot's (MAX_ITER)
+    max_iter: int | None = None
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -318,7 +323,7 @@ class ContactNLP:
             "qpsol_options": {"printLevel": "none", "error_on_fail": False},
             "hessian_approximation": "exact",
             "convexify_strategy": CONVEXIFY,
-            "max_iter": self.options.max_iter,
+            "max_iter": self.options.max_iter or MAX_ITER[self.planar],
             "tol_pr": TOL_PRIMAL,
             "tol_du": TOL_DUAL,
             "min_step_size": 1e-14,

@@ -147,14 +147,26 @@ def test_a_goal_within_reach_is_reached(valkyrie):
     assert max(w.gamma.max() for w in plan.waypoints) > 1.0  # it leans to get there
 
 
-def test_the_40_cm_goal_ends_at_its_closest_point_with_the_limit_named(valkyrie):
-    plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.40])
+def test_the_40_cm_goal_ends_at_its_closest_point_with_the_limit_named():
+    """As `glovebox plan --goal 0 0.8` plans it: a planner fresh from start-up."""
+    planner = Planner(load_world("valkyrie"), Options(solver="sqp"))
+    plan = planner.plan_goal(planner.scene.object_start + [0.0, 0.40])
     assert plan.feasible and not plan.reached
-    assert plan.final_error == pytest.approx(0.238, abs=0.01)  # the bar gets 16.2 cm forward of 40
+    assert 0.23 <= plan.final_error <= 0.26 and 0.54 <= plan.closest[1] <= 0.57  # ~15 cm of the 40
     assert plan.binding and plan.binding[0].rule != "reach"  # the arms alone would go on: the ports hold it back
     assert "rim" in plan.shortfall
     errors = [w.evaluation.object_error for w in plan.waypoints if w.phase == Phase.SETTLE]
     assert all(b < a for a, b in zip(errors, errors[1:]))
+
+
+def test_after_other_plans_the_40_cm_goal_still_ends_safe_and_names_its_limit(valkyrie):
+    # qpOASES hot-starts each QP from the last, and the mode-fixed QPs are not convex: the
+    # same goal after other plans may take another branch (measured: one forearm engages
+    # first, and the bar ends at y = 0.50 instead of 0.55). It is still safe and says why.
+    valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.15])
+    plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.40])
+    assert plan.feasible and not plan.reached and plan.final_error <= 0.31
+    assert plan.binding and plan.binding[0].rule != "reach"
 
 
 def test_the_40_cm_path_has_no_solution_past_the_reach(valkyrie):
