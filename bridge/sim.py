@@ -1,17 +1,18 @@
-"""The simulated robot: a quasi-static model of the paper's 2.5D robot, on Pinocchio.
+"""The simulated robot: a quasi-static model of the scene's robot (the paper's 2.5D arms, or Valkyrie's), on Pinocchio.
 
 Each step is a static equilibrium:
 - the stiff joint servos put the arms at the commanded q;
 - the bar hangs in the hands with its true mass, which may differ from the planned
   one, split between the hands by W_C⁺ (Eqs. 3-4);
 - the support forces are what the commanded torques push the touching links onto
-  their edges with, read through Eq. 10 backwards:
+  their edges (or rims) with, read through Eq. 10 backwards:
 
-      τ − N_S τ_h = J_Sᵀ f_S,  f_S ≥ 0 along each edge's normal,
+      τ − τ_g − N_S τ_h = J_Sᵀ f_S,  f_S ≥ 0 along each contact's normal,
 
-  solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge, with
-  N_S taken over those that end up loaded; a torque that is exactly τ_h (S = ∅)
-  loads no edge, touched or not.
+  solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge or rim,
+  with N_S taken over those that end up loaded; a torque that is exactly τ_g + τ_h
+  (S = ∅) loads no support, touched or not. τ_g, the arms' own weight, is zero for
+  the planar arms; a rim's contact point is found from q (planner.rim.nearest).
 
 Rigid quasi-static contact is statically indeterminate; this closure is the paper's
 own controller model, so a nominal run reproduces the plan and any divergence comes
@@ -30,7 +31,7 @@ from bridge.backend import Measurement
 from bridge.errors import BridgeError
 from planner import statics, torque
 from planner.contact import ACTIVE_FORCE
-from planner.controller import hand_jacobians, hand_points, supports
+from planner.controller import gravity_torque, hand_jacobians, hand_points, supports
 from planner.model import Robot
 from planner.scene import Scene
 
@@ -94,9 +95,11 @@ class SimRobot:
         tau_h = torque.object_torque(hand_jacobians(self.robot, self.scene, data), h_c)
         unit = supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
         gamma = np.zeros(len(self.candidates))
-        if np.linalg.norm(self.tau - tau_h) <= EXACT * (1.0 + np.linalg.norm(self.tau)):
-            # τ = τ_h: Eq. 10 with no support at all, as the controller commands before the
-            # first contact. A touching link then carries nothing; N_S over it would have
+        # what the servos hold the arms' own weight with is no push on a support
+        pushed = self.tau - gravity_torque(self.robot, self.scene, data, self.q)
+        if np.linalg.norm(pushed - tau_h) <= EXACT * (1.0 + np.linalg.norm(self.tau)):
+            # τ = τ_g + τ_h: Eq. 10 with no support at all, as the controller commands before
+            # the first contact. A touching link then carries nothing; N_S over it would have
             # its edge take the part of the bar's load along its normal, (J_Sᵀ)⁺τ_h
             return gamma, unit, points, h_c
         loaded = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
@@ -107,7 +110,7 @@ class SimRobot:
             # column k: the joint torque of a unit push of link k on its edge, J_kᵀ (−f_k)
             A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in loaded])
             gamma[:] = 0.0
-            gamma[loaded] = nnls(A, self.tau - N_S @ tau_h)[0]
+            gamma[loaded] = nnls(A, pushed - N_S @ tau_h)[0]
             still = [k for k in loaded if gamma[k] > ACTIVE_FORCE]
             if still == loaded:
                 break

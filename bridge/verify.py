@@ -8,9 +8,11 @@ and derives the rest with its own model (the URDF and the scene, planner.check):
 - the joint limits at every point of the path;
 - the joint velocities along it, at the plan's segment times (planner.trajectory),
   against the URDF's velocity limits;
-- the supports: γ ≥ 0, loaded only where the link touches its edge (γ·φ ≈ 0), at a
-  point on the link, and no link through an edge (φ ≥ 0);
-- the grasp: the palms the bar's length apart;
+- the supports: γ ≥ 0, loaded only where the link touches its edge or rim (γ·φ ≈ 0),
+  at a point on the link, no link through an edge or rim (φ ≥ 0), and the wall's rules
+  (the links on their side of it; a forearm through its round port, on its mesh);
+- the grasp: the palms the bar's length apart (planar arms), or the 6-D weld of the
+  start grasp (spatial arms);
 - the torques of Eq. 10 at every point, against the effort limits;
 - the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults).
 
@@ -189,12 +191,13 @@ class Verifier:
                 raise PlanRefused(
                     "support", f"plan {plan_id}, {where}: {c.gamma:.2f} N on {c.name}, whose link is {c.phi:.4f} m from its edge"
                 )
-            if c.gamma > ACTIVE_FORCE and not -1e-6 <= c.t <= 1 + 1e-6:
+            if c.gamma > ACTIVE_FORCE and not c.t_range[0] - 1e-6 <= c.t <= c.t_range[1] + 1e-6:
                 raise PlanRefused("support", f"plan {plan_id}, {where}: {c.name}'s support is off its link")
-        hands = [h.point for h in ev.hands]
-        grasp = abs(np.linalg.norm(hands[1][:2] - hands[0][:2]) - scene.object_length)
-        if grasp > GRASP_TOL and not measured:
-            raise PlanRefused("grasp", f"plan {plan_id}, {where}: the palms are {grasp:.2e} m off the bar's length")
+        for rule, clearance in () if measured else ev.wall:
+            if clearance < -PENETRATION_TOL:
+                raise PlanRefused("support", f"plan {plan_id}, {where}: {rule}: broken by {-clearance:.2e}")
+        if ev.grasp_error > GRASP_TOL and not measured:
+            raise PlanRefused("grasp", f"plan {plan_id}, {where}: the palms are {ev.grasp_error:.2e} off their grasp on the bar")
         over = np.abs(ev.tau) - robot.effort_limit
         if np.any(over > TORQUE_TOL):
             j = int(np.argmax(over))

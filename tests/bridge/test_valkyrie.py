@@ -1,0 +1,110 @@
+"""The bridge on Valkyrie's 3D model: the simulated robot reads the planned rim forces back, and every check holds."""
+
+import msgspec
+import numpy as np
+import pytest
+
+pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
+
+from bridge.sim import SimRobot  # noqa: E402
+from bridge.verify import PlanRefused, Verifier  # noqa: E402
+from planner.controller import Controller  # noqa: E402
+from planner.nlp import Options  # noqa: E402
+from planner.plan import Planner  # noqa: E402
+from planner.trajectory import interpolate, stream_length, stream_phase  # noqa: E402
+from planner.world import load_world  # noqa: E402
+from planner_service.config import PlannerConfig  # noqa: E402
+from planner_service.service import preview  # noqa: E402
+from wire import schema  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def valkyrie():
+    return Planner(load_world("valkyrie"), Options(solver="sqp"))
+
+
+@pytest.fixture(scope="module")
+def goal_plan(valkyrie):
+    """A plan to a goal 15 cm forward: path and settle, leaning on both rims."""
+    plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.15])
+    assert plan.feasible and max(w.gamma.max() for w in plan.waypoints) > 1.0
+    return plan
+
+
+@pytest.fixture(scope="module")
+def genuine(valkyrie, goal_plan):
+    return preview("v1", 1, goal_plan, np.zeros(len(valkyrie.candidates)), valkyrie, PlannerConfig())
+
+
+def test_the_simulated_robot_reads_the_planned_rim_forces_back(valkyrie, goal_plan):
+    ctrl = Controller(valkyrie.robot, valkyrie.scene, valkyrie.candidates)
+    sim = SimRobot(valkyrie.robot, valkyrie.scene, valkyrie.candidates, valkyrie.q_start)
+    for w in goal_plan.waypoints:
+        sim.command(w.q, ctrl(w.q, w.gamma))
+        m = sim.measure()
+        # NNLS on Eq. 10 backwards, τ − τ_g − N_S τ_h = J_Sᵀ f_S, over the forearms on their rims
+        np.testing.assert_allclose(m.gamma, w.gamma, atol=1e-6)
+        np.testing.assert_allclose(m.zmp, w.evaluation.zmp, atol=1e-6)
+        np.testing.assert_allclose(m.fzmp, w.evaluation.fzmp, atol=1e-9)
+        assert m.contact_points.shape == (2, 3) and m.hands.shape == (2, 3)
+
+
+def test_a_heavier_bar_than_planned_pushes_the_zmp_out(valkyrie, goal_plan):
+    ctrl = Controller(valkyrie.robot, valkyrie.scene, valkyrie.candidates)
+    sim = SimRobot(valkyrie.robot, valkyrie.scene, valkyrie.candidates, valkyrie.q_start, bar_mass=40.0)
+    w = goal_plan.waypoints[-1]
+    sim.command(w.q, ctrl(w.q, w.gamma))
+    assert np.linalg.norm(sim.measure().zmp - valkyrie.scene.zmp_desired) > valkyrie.scene.safe_radius
+
+
+def test_a_genuine_valkyrie_plan_is_derived_as_planned(genuine, valkyrie):
+    verifier = Verifier(valkyrie.world)
+    v = verifier.verify(genuine, "d" * 64)
+    assert v.path.shape == (len(genuine.waypoints) + 1, 14) and v.max_zmp <= valkyrie.scene.safe_radius
+    # the wrists' 1 rad/s is Valkyrie's slowest limit; at 0.5 s a segment the plan keeps under it
+    assert 0.0 < v.peak_velocity < 1.0
+    ctrl = Controller(valkyrie.robot, valkyrie.scene, valkyrie.candidates)
+    worst = 0.0
+    for seq in range(0, stream_length(genuine.rate_hz, v.durations) + 1, 7):
+        phase = stream_phase(seq, genuine.rate_hz, v.durations)
+        tau = ctrl(interpolate(v.path, phase), interpolate(v.gamma, phase))
+        worst = max(worst, float(np.max(np.abs(tau - v.tau_at(phase)))))
+    # N·m between the bridge's samples and Eq. 10 at the stream's own (q, γ); the command tolerance is 10% + 1 N·m
+    assert worst < 1.0, worst
+
+
+def _with(msg, index, **arrays):
+    wps = list(msg.waypoints)
+    wps[index] = msgspec.structs.replace(wps[index], **{k: schema.pack(v) for k, v in arrays.items()})
+    return msgspec.structs.replace(msg, waypoints=wps)
+
+
+def _refused(valkyrie, msg) -> PlanRefused:
+    with pytest.raises(PlanRefused) as info:
+        Verifier(valkyrie.world).verify(msg, "d" * 64)
+    return info.value
+
+
+def test_a_plan_whose_zmp_leaves_the_circle_is_refused(genuine, valkyrie):
+    last = len(genuine.waypoints) - 1
+    err = _refused(valkyrie, _with(genuine, last, gamma=np.zeros(2), contact_forces=np.zeros((2, 3))))
+    assert err.rule == "zmp" and f"waypoint {genuine.waypoints[last].index}" in str(err)
+
+
+def test_a_forearm_pushed_through_its_rim_or_the_wall_is_refused(genuine, valkyrie):
+    q = schema.unpack(genuine.waypoints[2].q, 14).copy()
+    q[valkyrie.robot.joint_names.index("leftShoulderYaw")] += 0.3  # swings the left forearm into its rim
+    err = _refused(valkyrie, _with(genuine, 2, q=q))
+    assert err.rule in ("support", "grasp") and "waypoint 2" in str(err)
+
+
+def test_a_plan_that_drops_the_bar_is_refused(genuine, valkyrie):
+    q = schema.unpack(genuine.waypoints[1].q, 14).copy()
+    q[valkyrie.robot.joint_names.index("leftWristRoll")] += 0.01  # turns the left grasp alone: the weld breaks
+    err = _refused(valkyrie, _with(genuine, 1, q=q))
+    assert err.rule == "grasp" and "off their grasp" in str(err)
+
+
+def test_a_support_away_from_its_rim_is_refused(genuine, valkyrie):
+    err = _refused(valkyrie, _with(genuine, 1, gamma=np.array([10.0, 0.0])))  # waypoint 1: the forearm 2 mm off its rim
+    assert err.rule == "support" and "from its edge" in str(err)
