@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner import controller, statics
-from planner.contact import ACTIVE_FORCE, Candidate
+from planner.contact import ACTIVE_FORCE, SupportCandidate
 from planner.errors import PlanningError
 from planner.model import Robot, joint_axis
 from planner.nlp.constraints import arm_chains, wall_rules
@@ -148,7 +148,7 @@ class Checker:
     checks the scene's bar length.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, candidates: list[Candidate], grasp: Grasp | None = None):
+    def __init__(self, robot: Robot, scene: Scene, candidates: list[SupportCandidate], grasp: Grasp | None = None):
         self.robot, self.scene, self.candidates = robot, scene, list(candidates)
         self.grasp = grasp
         if grasp is None and not robot.planar:

@@ -22,6 +22,7 @@ leans on a round port's rim (planner.rim), through the same `ContactGeometry`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -61,6 +62,30 @@ class ContactGeometry:
     def force(self, gamma) -> ca.SX:
         """Eq. 8 (without the ½): the force on the robot, γ along `direction`."""
         return gamma * self.direction
+
+
+class SupportCandidate(Protocol):
+    """What the planner asks of a support candidate, a port's edge (here) or its rim (planner.rim)."""
+
+    name: str
+    arm: str
+    link: str
+    joint: int
+    radius: float
+    segment_local: tuple[np.ndarray, np.ndarray]
+    extra: int  # its own NLP variables (a rim's ψ)
+
+    @property
+    def env_point(self) -> np.ndarray: ...
+
+    @property
+    def t_range(self) -> tuple[float, float]: ...
+
+    def geometry(self, R, p, axis, extra=None) -> ContactGeometry: ...
+
+    def rows(self, geo: ContactGeometry, cons) -> None: ...
+
+    def clearances(self, geo: ContactGeometry) -> list[tuple[str, float]]: ...
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from planner import contact, rim
+from planner.contact import SupportCandidate
 from planner.errors import SceneError
 from planner.grasp import Grasp, grasp_at, initial_configuration
 from planner.model import Robot, load_robot
@@ -41,7 +42,7 @@ class World:
     scene: Scene
     robot: Robot
     q_start: np.ndarray
-    candidates: tuple
+    candidates: tuple[SupportCandidate, ...]
     grasp: Grasp
 
 

@@ -37,7 +37,7 @@ class ArmChain:
     candidates: tuple[int, ...]  # indices into the candidate list
 
 
-def arm_chains(robot: Robot, scene: Scene, candidates: list[contact.Candidate]) -> list[ArmChain]:
+def arm_chains(robot: Robot, scene: Scene, candidates: list[contact.SupportCandidate]) -> list[ArmChain]:
     chains = []
     for arm in scene.arms:
         palm = robot.frame_id(arm.palm)

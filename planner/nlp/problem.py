@@ -68,7 +68,7 @@ import pinocchio as pin
 
 from planner import statics
 from planner.compiled import compiled
-from planner.contact import Candidate
+from planner.contact import SupportCandidate
 from planner.errors import PlanningError
 from planner.kinematics import Kinematics
 from planner.model import Robot
@@ -165,7 +165,7 @@ class ContactNLP:
         self,
         robot: Robot,
         scene: Scene,
-        candidates: list[Candidate],
+        candidates: list[SupportCandidate],
         options: Options = Options(),
         terminal: bool = False,
         grasp: Grasp | None = None,
