@@ -2,6 +2,9 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+#: Valkyrie's URDF and meshes (rtb-data, 116 MB): only for SCENE=valkyrie and the tests
+VALKYRIE := $(VENV)/.valkyrie
+SCENE ?= paper
 
 .PHONY: run test lint bench clean
 
@@ -11,10 +14,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-run: $(STAMP)
-	$(BIN)/glovebox up
+$(VALKYRIE): $(STAMP)
+	$(BIN)/pip install -q -e '.[dev,valkyrie]'
+	touch $(VALKYRIE)
 
-test: $(STAMP)
+run: $(STAMP) $(if $(filter valkyrie,$(SCENE)),$(VALKYRIE))
+	$(BIN)/glovebox up --scene $(SCENE)
+
+test: $(STAMP) $(VALKYRIE)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q

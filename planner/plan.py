@@ -83,7 +83,7 @@ class Waypoint:
         slack: N·m, the complementarity slack.
         solve_ms: ms in the solvers (the fallback's included).
         iterations: solver iterations, summed likewise.
-        solver: "sqp" or "ipopt": which answered (or failed last).
+        solver: "sqp", "ipopt" or "ipopt+sqp" (IPOPT's answer polished by SQP in its mode): which answered (or failed last).
         evaluation: the check of (q, γ) with Pinocchio.
         phase: of the path, or of the settle after it.
     """
@@ -142,8 +142,12 @@ class Plan:
 
     @property
     def final_error(self) -> float:
-        """m, from where the bar ends to the goal."""
-        return float(np.linalg.norm(self.closest - self.goal)) if self.goal is not None else math.nan
+        """m, from where the bar ends to the goal at the working height (the arm plane's, or the scene's)."""
+        solved = [w for w in self.waypoints if w.solved]
+        if self.goal is None or not solved:
+            return math.nan
+        ev = solved[-1].evaluation
+        return float(np.linalg.norm(np.array([*self.goal, ev.object_desired[2]]) - ev.object))
 
     @property
     def reached(self) -> bool:
@@ -174,14 +178,14 @@ class Planner:
         self.world, self.options = world, options
         self.robot, self.scene, self.candidates = world.robot, world.scene, list(world.candidates)
         self.q_start = world.q_start
-        self.nlp = ContactNLP(self.robot, self.scene, self.candidates, options)
-        self.checker = Checker(self.robot, self.scene, self.candidates)
+        self.nlp = ContactNLP(self.robot, self.scene, self.candidates, options, grasp=world.grasp)
+        self.checker = Checker(self.robot, self.scene, self.candidates, grasp=world.grasp)
         self._fallback = None
 
     def fallback(self) -> ContactNLP:
         if self._fallback is None:
             opts = Options(solver="ipopt", balance=self.options.balance, torque_limits=self.options.torque_limits)
-            self._fallback = ContactNLP(self.robot, self.scene, self.candidates, opts)
+            self._fallback = ContactNLP(self.robot, self.scene, self.candidates, opts, grasp=self.world.grasp)
         return self._fallback
 
     def solve_waypoint(
@@ -189,17 +193,25 @@ class Planner:
     ) -> tuple[Waypoint, Solution | None]:
         """Solve, check, and fall back to IPOPT (unless not `fallback`) when the first solver's answer does not hold.
 
+        An IPOPT answer that converged but does not verify (its N_S's smooth mask, or its
+        constraint tolerance, puts a torque a fraction of a N·m past its limit) is
+        polished: SQP in the contact mode it identifies, from it (planner.modes.polish).
+
         Returns the waypoint and, when it is solved, the solution that warm-starts the next.
         """
         if not np.all(np.isfinite(desired)) or desired.shape != (2,):
             raise PlanningError(f"waypoint {index}: the target must be two finite numbers (x, y), got {desired!r}")
-        attempts = [self.options.solver] + (["ipopt"] if self.options.solver == "sqp" and fallback else [])
+        attempts = [self.options.solver] + (["ipopt", modes.POLISHED] if self.options.solver == "sqp" and fallback else [])
         total_ms, iters, reasons = 0.0, 0, []
         for name in attempts:
             # the fallback NLP is built on first need: building it costs ~30 SQP solves
-            problem = self.nlp if name == self.options.solver else self.fallback()
+            problem = self.nlp if name != "ipopt" or self.options.solver == "ipopt" else self.fallback()
             if name == "sqp":
                 res = modes.solve(problem, theta, desired, warm)
+            elif name == modes.POLISHED:
+                if not res.success:
+                    break  # IPOPT found no point to polish
+                res = modes.polish(problem, theta, desired, res)
             else:
                 x0 = warm.x if warm is not None and name == self.options.solver else None
                 res = problem.solve(theta, desired, x0)
@@ -308,8 +320,14 @@ class Planner:
         theta = out[-1].q if out else begin
         done = settle.settle(self, theta, warm, goal, len(out), cancelled)
         plan = Plan(begin, tuple(out + done.waypoints), 0.0, goal, self.scene.goal_tolerance, settle=done.why)
-        if plan.feasible and not plan.reached and done.last is not None:
-            plan = dataclasses.replace(plan, binding=tuple(binding.binding(self, goal, *done.last)))
+        last = done.last
+        if last is None and warm is not None:
+            # no settle step verified (at the edge of reach the terminal NLP can be degenerate):
+            # what binds is read at the path's last solve instead
+            nlp = self.nlp if len(warm.lam_g) == len(self.nlp.lbg) else settle.terminal_nlp(self, self.options.solver)
+            last = (warm, nlp, out[-2].q if len(out) > 1 else begin)
+        if plan.feasible and not plan.reached and last is not None:
+            plan = dataclasses.replace(plan, binding=tuple(binding.binding(self, goal, *last)))
         return plan
 
     def _start(self, start: np.ndarray | None) -> np.ndarray:
