@@ -12,6 +12,8 @@ import threading
 import time
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -20,6 +22,7 @@ import viser.uplot
 import yourdfpy
 from viser.extras import ViserUrdf
 
+from app.errors import AppError
 from app.palette import AMBER, BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
 from app.supervisor import Control, Supervisor, Verdict, View
 from app.users import Role
@@ -27,11 +30,13 @@ from planner.scene import Scene
 from wire import schema
 
 if TYPE_CHECKING:
-    from planner.contact import Candidate
+    from planner.contact import SupportCandidate
+    from planner.model import Robot
 
-#: the camera every browser starts with: behind and above the robot, looking into the glovebox
-CAMERA_POSITION = (0.7, -1.1, 2.7)
-CAMERA_LOOK_AT = (0.0, 0.45, 0.55)
+#: the camera every browser starts with: behind and above the robot, looking into the glovebox;
+#: m, from (0, 0, the work plane), and the point it looks at from (0, the wall, the work plane)
+CAMERA_FROM = (0.7, -1.1, 1.6)
+CAMERA_LOOKS_AT = (0.0, 0.05, -0.55)
 CAMERA_FOV = 0.9  # rad, vertical
 #: support-force arrows: metres per newton
 ARROW_SCALE = 0.005
@@ -49,6 +54,75 @@ REACH_OPACITY = 0.3
 #: s between the panel's batch and the scene's, so viser sends them as two
 BATCH_GAP_S = 0.002
 FLOOR_Z = 0.002
+#: segments of a port's rim
+RIM_SEGMENTS = 64
+
+
+@dataclass(frozen=True)
+class Body:
+    """The robot as the GUI draws it: its URDF, posed from q. No physics: every value is the robot file's.
+
+    Attributes:
+        urdf: the URDF file.
+        joint_names: the URDF joints that q holds, in q's order.
+        locked: rad, the URDF's other joints, at the values the robot file locks them at.
+        base: (4, 4), where the URDF's root link stands in the world.
+        package_dirs: where its package:// meshes are.
+        visual: draw its visual meshes (Valkyrie's); else its collision geometry (the planar
+            robot's URDF has no visual meshes).
+    """
+
+    urdf: Path
+    joint_names: tuple[str, ...]
+    locked: dict[str, float] = field(default_factory=dict)
+    base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    package_dirs: tuple[Path, ...] = ()
+    visual: bool = False
+
+    @classmethod
+    def of(cls, robot: Robot) -> Body:
+        return cls(
+            urdf=Path(robot.urdf),
+            joint_names=tuple(robot.joint_names),
+            locked=dict(robot.locked),
+            base=np.asarray(robot.base, dtype=float),
+            package_dirs=tuple(robot.package_dirs),
+            visual=not robot.planar,
+        )
+
+    def mesh_file(self, fname: str) -> str:
+        """A mesh's file: a package:// path in the first package dir that has it, else as yourdfpy finds it."""
+        if not fname.startswith("package://"):
+            return yourdfpy.filename_handler_magic(fname, dir=self.urdf.parent)
+        rel = fname.removeprefix("package://")
+        for d in self.package_dirs:
+            if (Path(d) / rel).exists():
+                return str(Path(d) / rel)
+        raise AppError(f"{self.urdf.name}: mesh {fname} is in none of {[str(d) for d in self.package_dirs]}")
+
+    def load(self) -> yourdfpy.URDF:
+        """The URDF with the meshes the GUI draws."""
+        meshes = dict(load_meshes=True, build_scene_graph=True) if self.visual else dict(
+            load_meshes=False, build_scene_graph=False, build_collision_scene_graph=True, load_collision_meshes=True
+        )  # fmt: skip
+        return yourdfpy.URDF.load(str(self.urdf), filename_handler=self.mesh_file, **meshes)
+
+
+class Pose:
+    """q (the robot's joints) to the configuration of every actuated joint of the URDF, the locked ones at their values."""
+
+    def __init__(self, urdf: yourdfpy.URDF, body: Body):
+        names = list(urdf.actuated_joint_names)
+        missing = [n for n in body.joint_names if n not in names]
+        if missing:
+            raise AppError(f"{body.urdf.name}: the robot's joints {missing} are not actuated joints of the URDF")
+        self.cfg = np.array([body.locked.get(n, 0.0) for n in names])
+        self.index = np.array([names.index(n) for n in body.joint_names], dtype=int)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        cfg = self.cfg.copy()
+        cfg[self.index] = q
+        return cfg
 
 
 class Actions(Protocol):
@@ -59,6 +133,11 @@ class Actions(Protocol):
     def record(self, text: str) -> None:
         """An event for the session's record (who took control, an override): on `status`, and in the log."""
         ...
+
+
+def camera(scene: Scene, work_z: float) -> tuple[np.ndarray, np.ndarray]:
+    """m: where every browser's camera starts, and the point it looks at, for the work plane at work_z."""
+    return np.add((0.0, 0.0, work_z), CAMERA_FROM), np.add((0.0, scene.wall_y, work_z), CAMERA_LOOKS_AT)
 
 
 def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
@@ -95,20 +174,37 @@ def _floor(xy) -> np.ndarray:
     return np.array([xy[0], xy[1], FLOOR_Z])
 
 
+class _Lit:
+    """A support's mark in the scene, orange while it carries force: an icosphere, or a rim's line segments."""
+
+    def __init__(self, handle, off: tuple[int, int, int]):
+        self.handle, self.off, self.on = handle, off, None
+
+    def light(self, on: bool) -> None:
+        if on == self.on:  # unchanged: nothing to send to the browsers
+            return
+        self.on = on
+        color = ORANGE if on else self.off
+        if isinstance(self.handle, viser.IcosphereHandle):
+            self.handle.color = color
+        else:
+            self.handle.colors = np.broadcast_to(np.array(color, np.uint8), self.handle.points.shape).copy()
+
+
 class Gui:
     def __init__(
         self,
         server: viser.ViserServer,
         scene: Scene,
-        urdf_path,
-        candidates: Sequence[Candidate],
-        arm_z: float,
+        body: Body,
+        candidates: Sequence[SupportCandidate],
+        work_z: float,
         sup: Supervisor,
         actions: Actions,
         controls: bool = True,
     ):
         self.server, self.scene, self.sup, self.actions = server, scene, sup, actions
-        self.candidates, self.arm_z = list(candidates), arm_z
+        self.candidates, self.arm_z = list(candidates), work_z
         self.trails = {"zmp": deque(maxlen=TRAIL), "fzmp": deque(maxlen=TRAIL)}
         self._refreshes = 0
         self.preview_id = ""
@@ -116,8 +212,9 @@ class Gui:
         self._lock = threading.Lock()
         server.gui.configure_theme(show_share_button=False, control_width="large", titlebar_content=None)
         cam = server.initial_camera
-        cam.position, cam.look_at, cam.fov = CAMERA_POSITION, CAMERA_LOOK_AT, CAMERA_FOV
-        self._scene(urdf_path)
+        cam.position, cam.look_at = camera(scene, work_z)
+        cam.fov = CAMERA_FOV
+        self._scene(body)
         self._panel()
         if not controls:  # replay: nothing to command, so nothing to press or drag
             hidden = (self.take, self.release, self.approve, self.replan, self.abort, self.estop, self.reset, self.control)
@@ -128,35 +225,47 @@ class Gui:
         server.on_client_disconnect(self._disconnected)
 
     # -- the scene ---------------------------------------------------------------------
-    def _scene(self, urdf_path) -> None:
+    def _scene(self, body: Body) -> None:
         s, sc = self.server.scene, self.scene
         # plain lights, no image-based lighting or shadows: a browser without a GPU (a
         # control-room thin client, CI) then still draws the live state at its rate
         s.configure_environment_map(None)
         s.configure_default_lights(enabled=True, cast_shadow=False)
         s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
-        urdf = yourdfpy.URDF.load(str(urdf_path), build_collision_scene_graph=True, load_collision_meshes=True)
-        kw = dict(load_meshes=False, load_collision_meshes=True)
-        self.robot = ViserUrdf(
-            self.server, urdf, root_node_name="/robot", collision_mesh_color_override=(0.75, 0.75, 0.8, 0.55), **kw
-        )
-        self.ghost = ViserUrdf(
-            self.server, urdf, root_node_name="/ghost", collision_mesh_color_override=(0.3, 0.55, 1.0, 0.35), **kw
-        )
-        self.ghost_root = s.add_frame("/ghost", show_axes=False, visible=False)
-        # the wall, drawn as its outline and the two ports' rims at the arm plane
-        z, y = self.arm_z, sc.wall_y
+        urdf = body.load()
+        self.pose = Pose(urdf, body)
+        if body.visual:  # the robot in its own colours, the ghost in one translucent blue
+            live, ghost = dict(load_meshes=True), dict(load_meshes=True, mesh_color_override=(0.3, 0.55, 1.0, 0.35))
+        else:
+            kw = dict(load_meshes=False, load_collision_meshes=True)
+            live = dict(kw, collision_mesh_color_override=(0.75, 0.75, 0.8, 0.55))
+            ghost = dict(kw, collision_mesh_color_override=(0.3, 0.55, 1.0, 0.35))
+        self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot", **live)
+        self.ghost = ViserUrdf(self.server, urdf, root_node_name="/ghost", **ghost)
+        base = dict(position=body.base[:3, 3], wxyz=viser.transforms.SO3.from_matrix(body.base[:3, :3]).wxyz, show_axes=False)
+        self.robot_root = s.add_frame("/robot", **base)
+        self.ghost_root = s.add_frame("/ghost", **base, visible=False)
+        # the wall, drawn as its outline and the ports' rims: round ports at their centres, the
+        # planar arms' ports at their plane
+        y = sc.wall_y
         (x0, x1), (z0, z1) = sc.wall_x, sc.wall_z
         wall = np.array([[x0, y, z0], [x1, y, z0], [x1, y, z1], [x0, y, z1]])
         s.add_line_segments("/glovebox/wall", np.stack([wall, np.roll(wall, -1, 0)], 1), WALL, **_px(3))
+        rims = {}
         for name, port in sc.ports.items():
-            a = np.linspace(0, 2 * np.pi, 65)
-            ring = np.column_stack([port.center_x + port.radius * np.cos(a), np.full(65, y), z + port.radius * np.sin(a)])
-            s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), RIM, **_px(2))
-        self.candidate_marks = [
-            s.add_icosphere(f"/glovebox/edges/{i}", radius=0.012, color=GREY, position=c.env_point)
-            for i, c in enumerate(self.candidates)
-        ]
+            a = np.linspace(0, 2 * np.pi, RIM_SEGMENTS + 1)
+            z = port.center_z if port.round else self.arm_z
+            ring = np.column_stack([port.center_x + port.radius * np.cos(a), np.full(len(a), y), z + port.radius * np.sin(a)])
+            rims[name] = s.add_line_segments(f"/glovebox/{name}_port", np.stack([ring[:-1], ring[1:]], 1), RIM, **_px(2))
+        # what lights up when a support carries force: the edge's point, or a round port's whole rim
+        if all(p.round for p in sc.ports.values()):
+            port_of = {a.name: a.port for a in sc.arms}
+            self.candidate_marks = [_Lit(rims[port_of[c.arm]], RIM) for c in self.candidates]
+        else:
+            self.candidate_marks = [
+                _Lit(s.add_icosphere(f"/glovebox/edges/{i}", radius=0.012, color=GREY, position=c.env_point), GREY)
+                for i, c in enumerate(self.candidates)
+            ]
         # floor overlays
         s.add_line_segments("/floor/support_polygon", polygon(sc.support_polygon, FLOOR_Z), OUTLINE, **_px(2))
         s.add_line_segments("/floor/safe_circle", circle(sc.zmp_desired, sc.safe_radius, FLOOR_Z), GREEN, **_px(2))
@@ -444,7 +553,7 @@ class Gui:
         live = self.sup.live
         if live is None:
             return
-        self.robot.update_cfg(live.q)
+        self.robot.update_cfg(self.pose(live.q))
         self.bar.points = live.hands[None]
         for key, handle, trail, xy in (
             ("zmp", self.zmp, self.zmp_trail, live.zmp),
@@ -456,7 +565,7 @@ class Gui:
             trail.points = np.array(t)
         active = live.gamma > SHOWN_FORCE
         for mark, on in zip(self.candidate_marks, active):
-            mark.color = ORANGE if on else GREY
+            mark.light(on)
         pts = [[p, p + ARROW_SCALE * f] for p, f, on in zip(live.contact_points, live.contact_forces, active) if on]
         self.arrows.visible = bool(pts)
         if pts:
@@ -514,7 +623,7 @@ class Gui:
         if not shown:
             return
         k = min(int(self.step.value), len(p.q) - 1)
-        self.ghost.update_cfg(p.q[k])
+        self.ghost.update_cfg(self.pose(p.q[k]))
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
         if p.feasible:  # where the bar will end, and how far that is from the target

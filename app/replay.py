@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from app.errors import AppError
-from app.gui import Gui
+from app.gui import Body, Gui
 from app.login import serve
 from app.supervisor import Supervisor
 from planner.world import load_world
@@ -120,7 +120,7 @@ def replay(
     tl = Timeline(records, robot, candidates)
     server = serve(host, port, None)  # no login: a replay commands nothing and has no bus
     try:
-        gui = Gui(server, scene, robot.urdf, candidates, robot.arm_height, tl.sup, Refuse(), controls=False)
+        gui = Gui(server, scene, Body.of(robot), candidates, world.work_height, tl.sup, Refuse(), controls=False)
         g = server.gui
         with g.add_folder("Replay", order=-1):
             g.add_markdown(f"**{path.name}**: {len(records)} messages ({tl.commands} commands), {tl.duration:.1f} s")

@@ -55,7 +55,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
     from playwright.sync_api import sync_playwright
 
     world = load_world("paper")
-    scene, z, off = world.scene, world.robot.arm_height, GIZMO_SCALE / 4
+    scene, z, off = world.scene, world.work_height, GIZMO_SCALE / 4
     run_dir = tmp / f"{solver}-{time.monotonic_ns()}"  # a first run of `glovebox up`: its own $GLOVEBOX_HOME
     run_dir.mkdir()
     # the product's segment time and watchdog; the stack's mTLS bus, as `glovebox up` runs it
@@ -91,7 +91,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
             here = np.array([*scene.object_start, z])
             latency = []
             for k, target in enumerate(targets[:drags]):
-                drag(page, pixel(here + [off, off, 0]), pixel(target + [off, off, 0]))
+                drag(page, pixel(here + [off, off, 0], world), pixel(target + [off, off, 0], world))
                 wait_for(lambda k=k: page.evaluate("window.__seen.length") > k, 30, f"preview {k}")
                 release, seen = page.evaluate("[window.__release.at(-1), window.__seen.at(-1)]")
                 latency.append(seen - release)

@@ -82,7 +82,9 @@ def stream(
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
     return {
         "rate": rate,
-        "qos": qos + ("" if secure else ", tcp (--insecure)") + ("" if browser else ", no browser")
+        "qos": qos
+        + ("" if secure else ", tcp (--insecure)")
+        + ("" if browser else ", no browser")
         + ("" if awake else ", CPUs may sleep"),
         "n": len(seq),
         "p50": np.median(lat),

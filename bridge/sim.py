@@ -23,6 +23,8 @@ the physics.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 from scipy.optimize import nnls
@@ -30,13 +32,11 @@ from scipy.optimize import nnls
 from bridge.backend import Measurement
 from bridge.errors import BridgeError
 from planner import statics, torque
-from planner.contact import ACTIVE_FORCE
+from planner.contact import ACTIVE_FORCE, CONTACT_TOLERANCE
 from planner.controller import gravity_torque, hand_jacobians, hand_points, supports
 from planner.model import Robot
 from planner.scene import Scene
 
-#: a link within this of an edge touches it and may push on it (m)
-CONTACT_TOLERANCE = 2e-3
 #: relative residual under which a torque is read as Eq. 10 exactly (float64 round-off)
 EXACT = 1e-9
 
@@ -102,8 +102,19 @@ class SimRobot:
             # the first contact. A touching link then carries nothing; N_S over it would have
             # its edge take the part of the bar's load along its normal, (J_Sᵀ)⁺τ_h
             return gamma, unit, points, h_c
-        loaded = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
-        for _ in range(len(self.candidates) + 1):  # drop unloaded supports from N_S until the set settles
+        touching = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
+        scale = EXACT * (1.0 + np.linalg.norm(self.tau))
+        # the smallest set of touching supports that reads τ as Eq. 10 exactly: a link that
+        # touches but that the torque does not push carries nothing (N_S over it would hand it
+        # part of the bar's load: 206 N on Valkyrie's left rim where the plan has 0)
+        for size in range(1, len(touching) + 1):
+            for subset in itertools.combinations(touching, size):
+                g, residual = self._read(unit, list(subset), pushed, tau_h)
+                if residual <= scale and np.all(g > ACTIVE_FORCE):
+                    gamma[list(subset)] = g
+                    return gamma, unit, points, h_c
+        loaded = touching
+        for _ in range(len(self.candidates) + 1):  # no exact reading: drop unloaded supports from N_S until the set settles
             if not loaded:
                 break
             N_S = torque.support_nullspace([unit[k].jacobian for k in loaded], self.robot.nq)
@@ -116,6 +127,12 @@ class SimRobot:
                 break
             loaded = still
         return gamma, unit, points, h_c
+
+    def _read(self, unit, subset: list[int], pushed: np.ndarray, tau_h: np.ndarray) -> tuple[np.ndarray, float]:
+        """γ ≥ 0 of the supports in `subset` that best explain τ by Eq. 10, and the residual (N·m)."""
+        N_S = torque.support_nullspace([unit[k].jacobian for k in subset], self.robot.nq)
+        A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in subset])
+        return nnls(A, pushed - N_S @ tau_h)
 
     def measure(self) -> Measurement:
         self._alive()

@@ -14,7 +14,9 @@ and derives the rest with its own model (the URDF and the scene, planner.check):
 - the grasp: the palms the bar's length apart (planar arms), or the 6-D weld of the
   start grasp (spatial arms);
 - the torques of Eq. 10 at every point, against the effort limits;
-- the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults).
+- the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults), at
+  every point and between them, where a support whose link does not touch carries
+  nothing (planner.check.between).
 
 What it derives is what it then holds the stream to: the Eq. 10 torque along the
 path, which every command's tau_ff must match, and the support to hold with.
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.check import Checker
+from planner.check import Checker, between
 from planner.contact import ACTIVE_FORCE
 from planner.controller import Controller
 from planner.trajectory import interpolate, segment_times, stream_phase
@@ -162,6 +164,9 @@ class Verifier:
         for i, (q, g) in enumerate(zip(path, gamma)):
             ev = self.checker.evaluate(q, g, np.zeros(2))
             max_zmp = max(max_zmp, self._point(msg.plan_id, names[i], ev, measured=i == 0))
+        gap = between(self.checker, path, gamma, self.scene.safe_radius + ZMP_TOL)
+        if gap is not None:  # each point holds, but the stream between two of them would fault the bridge
+            raise PlanRefused("zmp-between", f"plan {msg.plan_id}: {gap.words(self.scene.safe_radius)}")
         phases = self._samples(gamma)
         tau = np.array([self.controller(interpolate(path, p), interpolate(gamma, p)) for p in phases])
         return VerifiedPlan(msg.plan_id, digest, msg.rate_hz, path, gamma, durations, phases, tau, float(speed.max()), max_zmp)

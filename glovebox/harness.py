@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 import zenoh
 
-from app.gui import CAMERA_FOV, CAMERA_LOOK_AT, CAMERA_POSITION
+from app.gui import CAMERA_FOV, camera
 from wire import pki, schema
 from wire.errors import WireError
 from wire.keys import Keys
@@ -108,9 +108,9 @@ def chromium() -> str:
     return path
 
 
-def pixel(p) -> tuple[float, float]:
-    """Where world point p appears in the page, through the app's initial camera (z up)."""
-    eye, look = np.array(CAMERA_POSITION), np.array(CAMERA_LOOK_AT)
+def pixel(p, world) -> tuple[float, float]:
+    """Where world point p appears in the page, through the app's initial camera (z up) on `world`."""
+    eye, look = camera(world.scene, world.work_height)
     f = (look - eye) / np.linalg.norm(look - eye)
     r = np.cross(f, [0.0, 0.0, 1.0])
     r /= np.linalg.norm(r)

@@ -16,11 +16,12 @@ import numpy as np
 import pinocchio as pin
 
 from planner import controller, statics
-from planner.contact import ACTIVE_FORCE, SupportCandidate
+from planner.contact import ACTIVE_FORCE, CONTACT_TOLERANCE, SupportCandidate
 from planner.errors import PlanningError
 from planner.model import Robot, joint_axis
 from planner.nlp.constraints import arm_chains, wall_rules
 from planner.scene import Scene
+from planner.trajectory import interpolate
 
 if TYPE_CHECKING:
     from planner.grasp import Grasp
@@ -29,6 +30,9 @@ if TYPE_CHECKING:
 TOL = 1e-6
 #: complementarity allowed at each candidate, γ·φ (N·m)
 COMPLEMENTARITY_TOL = 1e-4
+#: points checked inside each segment of a path (`between`), besides its ends: with 4, a
+#: forearm's lift off its rim past CONTACT_TOLERANCE fell between two (Valkyrie, 12 cm forward)
+SEGMENT_SAMPLES = 9
 
 
 @dataclass(frozen=True)
@@ -278,3 +282,57 @@ def violations(robot: Robot, scene: Scene, ev: Evaluation, object_tolerance: flo
     elif object_tolerance is not None and ev.object_error > object_tolerance + TOL:
         out.append(f"the bar {ev.object_error:.4f} m from its goal, farther than the {object_tolerance:.4f} m it was")
     return out
+
+
+@dataclass(frozen=True)
+class Gap:
+    """Where the stream between two checked points of a path leaves the safe circle.
+
+    Attributes:
+        segment: i: between the path's points i and i + 1 ([start, waypoint 0, …]).
+        phase: where in the path, i + s with s in (0, 1).
+        zmp: m, the ZMP's distance from the centre there, with only the supports that touch.
+        missing: the candidates whose planned force is not there: their link is farther
+            than CONTACT_TOLERANCE from its edge or rim.
+    """
+
+    segment: int
+    phase: float
+    zmp: float
+    missing: tuple[str, ...]
+
+    def words(self, limit: float) -> str:
+        lost = f"; the force planned on {', '.join(self.missing)} is not there, its link not yet touching" if self.missing else ""
+        return (
+            f"between points {self.segment} and {self.segment + 1} of the path (phase {self.phase:.2f}) the ZMP is "
+            f"{self.zmp:.4f} m from the centre, outside {limit:.4f} m{lost}"
+        )
+
+
+def between(
+    checker: Checker, path: np.ndarray, gamma: np.ndarray, limit: float, samples: int = SEGMENT_SAMPLES, first: int = 0
+) -> Gap | None:
+    """The first point inside a segment of the path (from segment `first` on) where the ZMP leaves `limit` (m), or None.
+
+    The stream interpolates q and γ linearly between the checked points (planner.trajectory).
+    Inside a segment a support whose link is not within CONTACT_TOLERANCE of its edge or rim
+    carries nothing, whatever γ the interpolation asks : the ZMP there is Eqs. 1-2 with the
+    supports that touch. A segment that engages a support while the bar moves on can leave
+    the circle between two points that are each inside it (Valkyrie's first lean, 3.7 mm out),
+    and so can one whose forearm slides along a round rim: joint-space interpolation lifts
+    it off the rim between two points that touch it.
+    """
+    path, gamma = np.asarray(path, float), np.asarray(gamma, float)
+    names = [c.name for c in checker.candidates]
+    centre = checker.scene.zmp_desired
+    for i in range(first, len(path) - 1):
+        for s in np.arange(1, samples + 1) / (samples + 1):
+            q, g = interpolate(path, i + s), interpolate(gamma, i + s)
+            ev = checker.evaluate(q, g, np.zeros(2))
+            away = np.array([c.phi > CONTACT_TOLERANCE for c in ev.contacts]) & (g > ACTIVE_FORCE)
+            if away.any():
+                ev = checker.evaluate(q, np.where(away, 0.0, g), np.zeros(2))
+            zmp = float(np.linalg.norm(ev.zmp - centre))
+            if zmp > limit:
+                return Gap(i, i + float(s), zmp, tuple(n for n, a in zip(names, away) if a))
+    return None

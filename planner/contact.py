@@ -34,6 +34,9 @@ from planner.statics import as_casadi, cross, numeric
 
 #: a support carries force, and enters N_S (Eq. 11), above this (N)
 ACTIVE_FORCE = 1e-3
+#: m: a link within this of its edge or rim touches it and can carry force; farther, a force
+#: the plan asks of it is not there (the simulated robot's contact, the stream's check)
+CONTACT_TOLERANCE = 2e-3
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner import modes
-from planner.check import Checker, Evaluation, violations
+from planner.check import Checker, Evaluation, Gap, between, violations
+from planner.contact import ACTIVE_FORCE
 from planner.errors import PlanningError
 from planner.nlp import ContactNLP, Options, Solution
+from planner.trajectory import interpolate
 from planner.world import World
 
 if TYPE_CHECKING:
@@ -171,6 +173,14 @@ class Plan:
         return f"the bar ends {100 * self.final_error:.1f} cm from the goal, at ({x:.3f}, {y:.3f}): {why}"
 
 
+#: waypoints `Planner.bridged` may insert in one plan
+MAX_BRIDGES = 12
+
+
+def _renumbered(wps: list[Waypoint]) -> tuple[Waypoint, ...]:
+    return tuple(w if w.index == i else dataclasses.replace(w, index=i) for i, w in enumerate(wps))
+
+
 class Planner:
     """Plans waypoints in one world; holds the NLPs so they are built once."""
 
@@ -248,8 +258,9 @@ class Planner:
             out.append(wp)
             if wp.solved:
                 theta, warm = wp.q, res
-        ms = (time.perf_counter() - t0) * 1e3
-        return Plan(begin, tuple(out), ms, goal=path[-1] if len(path) else None, tolerance=self.scene.goal_tolerance)
+        plan = Plan(begin, tuple(out), 0.0, goal=path[-1] if len(path) else None, tolerance=self.scene.goal_tolerance)
+        plan = self.bridged(plan, truncate=False)
+        return dataclasses.replace(plan, ms=(time.perf_counter() - t0) * 1e3)
 
     def plan_goal(
         self,
@@ -283,7 +294,72 @@ class Planner:
             routed = self._toward(theta, goal, self._route(reach.route(goal)), cancelled)
             if routed.feasible and routed.final_error < plan.final_error - 1e-4:
                 plan = routed
-        return dataclasses.replace(plan, ms=(time.perf_counter() - t0) * 1e3)
+        return dataclasses.replace(self.bridged(plan), ms=(time.perf_counter() - t0) * 1e3)
+
+    def bridged(self, plan: Plan, truncate: bool = True) -> Plan:
+        """The plan with its segments' gaps bridged: nowhere between its waypoints does the ZMP leave r_s.
+
+        The waypoints are checked; the stream between them is not, and a support carries
+        nothing while its link is off its edge or rim (`between`). Each gap gets a waypoint
+        (`_bridge`): where a support engages, one before it with the bar where it was and the
+        arm already on the support (make contact, then move); where the supports are the same
+        at both ends (a forearm that leaves its rim mid-way), one where the stream fails. A gap that remains ends a
+        goal's plan before it (`truncate`: short, the gap named) or fails the waypoint after it.
+        """
+        gap, first = None, 0
+        for _ in range(MAX_BRIDGES + 1):
+            if not plan.feasible:
+                return plan
+            gap = between(self.checker, *self._stream(plan), self.scene.safe_radius, first=first)
+            if gap is None:
+                return plan
+            inserted = self._bridge(plan, gap)
+            if inserted is None:
+                break
+            wps = list(plan.waypoints)
+            wps.insert(gap.segment, inserted)
+            plan = dataclasses.replace(plan, waypoints=_renumbered(wps))
+            first = gap.segment  # the segments before it are unchanged
+        why = gap.words(self.scene.safe_radius)
+        wps = list(plan.waypoints)
+        if truncate and gap.segment > 0:
+            kept = tuple(wps[: gap.segment])
+            return dataclasses.replace(plan, waypoints=kept, binding=(Binding("stream", why, math.nan, ""),), settle=why)
+        wps[gap.segment] = dataclasses.replace(wps[gap.segment], status=Status.FAILED, reason=why)
+        return dataclasses.replace(plan, waypoints=tuple(wps))
+
+    @staticmethod
+    def _stream(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+        """(q, γ) at the stream's points: the start (no support), then each waypoint."""
+        k = len(plan.waypoints[0].gamma)
+        return np.array([plan.start, *(w.q for w in plan.waypoints)]), np.array([np.zeros(k), *(w.gamma for w in plan.waypoints)])
+
+    def _bridge(self, plan: Plan, gap: Gap) -> Waypoint | None:
+        """The waypoint inserted before the end of `gap`'s segment (see `bridged`); None if none verifies.
+
+        Where a support engages: first the bar where it was, the arm on the support (make
+        contact, then move); else, or when that does not verify, the segment split where
+        the stream fails, from the configuration it has there, every support of either end engaged.
+        """
+        after = plan.waypoints[gap.segment]
+        before = plan.waypoints[gap.segment - 1] if gap.segment > 0 else None
+        was = np.zeros(len(after.gamma), bool) if before is None else before.gamma > ACTIVE_FORCE
+        loaded = after.gamma > ACTIVE_FORCE
+        mode = tuple(bool(b) for b in loaded | was)
+        if not any(mode):  # no support on either side: the gap is the motion's own
+            return None
+        qs, gs = self._stream(plan)
+        split = interpolate(qs, gap.phase)
+        tries = [(split, self.checker.evaluate(split, interpolate(gs, gap.phase), after.desired).object[:2])]
+        if before is not None and (loaded & ~was).any():
+            tries.insert(0, (before.q, before.evaluation.object[:2]))
+        for theta, desired in tries:
+            res = self.nlp.solve(theta, desired, mode=mode)
+            ev = self.checker.evaluate(res.q, res.gamma, desired)
+            if res.success and not violations(self.robot, self.scene, ev):
+                ms, phase = res.seconds * 1e3, (after if before is None else before).phase
+                return Waypoint(0, Status.SOLVED, "", res.q, desired, res.gamma, res.slack, ms, res.iterations, "sqp", ev, phase)
+        return None
 
     def _path(self, theta, path, cancelled) -> tuple[list[Waypoint], Solution | None, bool]:
         """The path phase: (its solved waypoints, the last solution, whether it was cancelled)."""

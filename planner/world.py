@@ -45,6 +45,12 @@ class World:
     candidates: tuple[SupportCandidate, ...]
     grasp: Grasp
 
+    @property
+    def work_height(self) -> float:
+        """m, the height of the plane the bar's centre moves in: the scene's working height, or
+        the planar arms' plane."""
+        return self.robot.arm_height if self.scene.object_height is None else self.scene.object_height
+
 
 def load_world(scene: str | Path | Scene = DEFAULT_SCENE) -> World:
     """The world of a scene (by name, by .toml path, or already loaded)."""

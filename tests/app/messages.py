@@ -12,12 +12,14 @@ N, K = 8, 4
 _SEQ = itertools.count()
 
 
-def state(mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None, seq=None) -> schema.State:
+def state(mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None, seq=None, q=None, k=K) -> schema.State:
+    """A bridge state of the paper's robot (N joints, K candidates), or of another robot: q (n,), k candidates."""
     z = schema.pack
+    q = np.zeros(N) if q is None else np.asarray(q, dtype=float)
     return schema.State(
         seq=next(_SEQ) if seq is None else seq, stamp_ns=time.time_ns(), mode=mode, mode_since_ns=0, plan_id=plan_id,
-        q=z(np.zeros(N)), tau=z(np.ones(N) if tau is None else tau),
-        contact_forces=z(np.zeros((K, 3))), contact_points=z(np.zeros((K, 3))), gamma=z(np.zeros(K) if gamma is None else gamma),
+        q=z(q), tau=z(np.ones(len(q)) if tau is None else tau),
+        contact_forces=z(np.zeros((k, 3))), contact_points=z(np.zeros((k, 3))), gamma=z(np.zeros(k) if gamma is None else gamma),
         zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(bar), hands=z(np.zeros((2, 3))), phase=0.0,
         fault="", clamped=[], accepted=0, rejected=0, last_reject="",
     )  # fmt: skip

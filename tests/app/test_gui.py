@@ -4,10 +4,11 @@ import socket
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import viser
 
-from app.gui import Gui
+from app.gui import Body, Gui
 from app.login import serve
 from app.supervisor import Supervisor
 from app.users import Role, User
@@ -54,7 +55,7 @@ def gui(planner):
     sup = Supervisor(robot.joint_names, [c.arm for c in planner.candidates], robot.effort_limit, plot_period=0.0, people=people)
     sup.on_alive("bridge", True)
     actions = Recorder()
-    g = Gui(server, scene, robot.urdf, planner.candidates, robot.arm_height, sup, actions)
+    g = Gui(server, scene, Body.of(robot), planner.candidates, planner.world.work_height, sup, actions)
     yield g, sup, actions
     server.stop()
 
@@ -161,7 +162,7 @@ def test_live_state_draws_forces_and_trails(gui):
         g.refresh()
     assert g.arrows.visible and g.labels[1].visible and g.labels[1].text == "12.0 N"
     assert not g.labels[0].visible
-    assert g.candidate_marks[1].color == (255, 140, 0)
+    assert g.candidate_marks[1].handle.color == (255, 140, 0) and g.candidate_marks[0].handle.color != (255, 140, 0)
     assert "FZMP" in g.status.content
 
 
@@ -172,3 +173,42 @@ def test_a_busy_gui_port_is_an_error_not_a_move():
         port = s.getsockname()[1]
         with pytest.raises(SessionError, match=f"cannot listen on tcp/127.0.0.1:{port}"):
             serve("127.0.0.1", port, None)
+
+
+@pytest.fixture(scope="module")
+def valkyrie():
+    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
+    from planner.world import load_world
+
+    return load_world("valkyrie")
+
+
+def test_valkyrie_is_drawn_in_its_own_meshes_where_pinocchio_has_it(valkyrie):
+    w = valkyrie
+    robot, body = w.robot, Body.of(w.robot)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        sup = Supervisor(robot.joint_names, [c.arm for c in w.candidates], robot.effort_limit, plot_period=0.0)
+        g = Gui(server, w.scene, body, w.candidates, w.work_height, sup, Recorder())
+        urdf = g.robot._urdf
+        meshes = [v.geometry.mesh.filename for link in urdf.robot.links for v in link.visuals if v.geometry.mesh]
+        assert body.visual and len(meshes) > 40 and all(body.mesh_file(m).endswith(".dae") for m in meshes)
+        np.testing.assert_allclose(g.robot_root.position, robot.base[:3, 3])
+        lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+        q = np.random.default_rng(3).uniform(lo, hi)
+        sup.on_state(_state(q=q, k=2, gamma=np.array([30.0, 0.0])))
+        g.refresh()
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        # the links that move and some the reduction locked, drawn where the reduced model has them
+        for link in ("leftForearmLink", "rightPalm", "leftFoot", "torso", "head"):
+            drawn = body.base @ urdf.get_transform(link)
+            np.testing.assert_allclose(drawn, data.oMf[robot.model.getFrameId(link)].homogeneous, atol=1e-9, err_msg=link)
+        # each arm's support lights its own port's rim, as a whole
+        assert [m.on for m in g.candidate_marks] == [True, False]
+        assert g.candidate_marks[0].handle.points.shape == (64, 2, 3)
+        rim = g.candidate_marks[0].handle.points.reshape(-1, 3)
+        center = w.scene.port_center("left")
+        np.testing.assert_allclose(np.linalg.norm(rim - center, axis=1), w.scene.ports["left"].radius, atol=1e-6)
+    finally:
+        server.stop()

@@ -25,8 +25,8 @@ def valkyrie():
 
 @pytest.fixture(scope="module")
 def goal_plan(valkyrie):
-    """A plan to a goal 15 cm forward: path and settle, leaning on both rims."""
-    plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.15])
+    """A plan to a goal 10 cm forward and 5 cm to the right: path and settle, leaning on the rims."""
+    plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.05, 0.10])
     assert plan.feasible and max(w.gamma.max() for w in plan.waypoints) > 1.0
     return plan
 
@@ -108,3 +108,47 @@ def test_a_plan_that_drops_the_bar_is_refused(genuine, valkyrie):
 def test_a_support_away_from_its_rim_is_refused(genuine, valkyrie):
     err = _refused(valkyrie, _with(genuine, 1, gamma=np.array([10.0, 0.0])))  # waypoint 1: the forearm 2 mm off its rim
     assert err.rule == "support" and "from its edge" in str(err)
+
+
+def _streamed_zmp(valkyrie, plan, rate_hz: float = 500.0) -> float:
+    """m: the largest ZMP distance the simulated robot measures along the stream of `plan`, command by command."""
+    ctrl = Controller(valkyrie.robot, valkyrie.scene, valkyrie.candidates)
+    sim = SimRobot(valkyrie.robot, valkyrie.scene, valkyrie.candidates, plan.start)
+    qs, gs = valkyrie._stream(plan)
+    durations = np.full(len(qs) - 1, 0.5)
+    worst = 0.0
+    for seq in range(stream_length(rate_hz, durations)):
+        phase = stream_phase(seq, rate_hz, durations)
+        q, g = interpolate(qs, phase), interpolate(gs, phase)
+        sim.command(q, ctrl(q, g))
+        worst = max(worst, float(np.linalg.norm(sim.measure().zmp - valkyrie.scene.zmp_desired)))
+    return worst
+
+
+#: open (issue 14): where a forearm slides along its rim, joint-space interpolation lifts it off
+#: between the check's samples (planner.check.between); the stream then leaves r_s (0.0708 m
+#: against 0.07 on this goal) and the bridge faults, latched, mid-motion
+SLIDES_OFF = pytest.mark.xfail(strict=False, reason="the stream leaves r_s between the check's samples (issue 14, open)")
+
+
+@pytest.mark.parametrize("goal", [(0.0, 0.12), (0.05, 0.10), pytest.param((0.0, 0.15), marks=SLIDES_OFF)])
+def test_between_waypoints_the_measured_zmp_stays_inside_the_circle(valkyrie, goal):
+    """Each waypoint holds; so must the stream between them, where a forearm not yet on its rim
+    carries nothing (12 cm forward, unbridged, reached 0.0736 m against r_s = 0.07 and faulted the bridge)."""
+    plan = valkyrie.plan_goal(valkyrie.scene.object_start + np.array(goal))
+    assert plan.feasible, plan.reason
+    assert _streamed_zmp(valkyrie, plan) <= valkyrie.scene.safe_radius
+
+
+def test_a_plan_that_leans_only_at_its_waypoints_is_refused(valkyrie):
+    """The plan the planner made before it checked its stream (12 cm forward): every waypoint holds,
+    but the forearms reach their rims only at the waypoint that loads them, and between the two
+    the bar's weight is on no rim (the ZMP at 0.0736 m, against r_s = 0.07)."""
+    raw = Planner(valkyrie.world, Options(solver="sqp"))
+    raw.bridged = lambda plan, truncate=True: plan
+    plan = raw.plan_goal(valkyrie.scene.object_start + [0.0, 0.12])
+    assert plan.feasible and max(w.gamma.max() for w in plan.waypoints) > 1.0
+    msg = preview("v2", 2, plan, np.zeros(len(valkyrie.candidates)), raw, PlannerConfig())
+    with pytest.raises(PlanRefused, match="between points .* the ZMP is .* not there") as e:
+        Verifier(valkyrie.world).verify(msg, "d")
+    assert e.value.rule == "zmp-between"

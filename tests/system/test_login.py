@@ -97,7 +97,7 @@ def chromium() -> str:
         pytest.fail(str(exc))
 
 
-def test_in_chromium_an_observer_is_refused_and_the_supervisors_approval_is_theirs(app, robot, scene):
+def test_in_chromium_an_observer_is_refused_and_the_supervisors_approval_is_theirs(app, world):
     from playwright.sync_api import sync_playwright
 
     stack, port, approvals = app
@@ -106,7 +106,7 @@ def test_in_chromium_an_observer_is_refused_and_the_supervisors_approval_is_thei
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
         try:
-            _flow(browser, stack, urls, approvals, robot, scene)
+            _flow(browser, stack, urls, approvals, world)
         finally:
             browser.close()
 
@@ -119,7 +119,8 @@ def _page(browser, url: str):
     return page
 
 
-def _flow(browser, stack: Stack, urls: dict, approvals: list, robot, scene) -> None:
+def _flow(browser, stack: Stack, urls: dict, approvals: list, world) -> None:
+    scene = world.scene
     # the supervisor's login opens the GUI, and gives her browser control (nobody held it)
     alice = _page(browser, urls["alice"])
     alice.get_by_text("Control: alice (browser").wait_for(timeout=10_000)
@@ -133,10 +134,10 @@ def _flow(browser, stack: Stack, urls: dict, approvals: list, robot, scene) -> N
 
     # a preview of alice's drag: Approve is enabled (for the holder), in every browser
     time.sleep(1.5)  # alice's client has sent its camera, and drawn
-    z, off = robot.arm_height, GIZMO_SCALE / 4
+    z, off = world.work_height, GIZMO_SCALE / 4
     start = np.array([*scene.object_start, z])
     n = len(stack.plans)
-    drag(alice, pixel(start + [off, off, 0.0]), pixel(start + [off, off + 0.30, 0.0]))
+    drag(alice, pixel(start + [off, off, 0.0], world), pixel(start + [off, off + 0.30, 0.0], world))
     wait_for(lambda: len(stack.plans) > n and stack.plans[-1].feasible, 30, "the preview of alice's drag")
     approve = olive.get_by_role("button", name="Approve")
     wait_for(approve.is_enabled, 10, "Approve to be enabled in the observer's page")

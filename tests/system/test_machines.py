@@ -131,4 +131,3 @@ def test_goal_preview_approve_and_motion_across_three_machines_over_mtls(machine
                 p.wait(5)
             except subprocess.TimeoutExpired:
                 p.kill()
-

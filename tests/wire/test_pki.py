@@ -62,9 +62,10 @@ def test_an_export_holds_one_role_and_never_the_cas_key(tmp_path):
     assert pki.private_problems(tmp_path / "planner-machine") == []
     pki.ensure(tmp_path / "planner-machine")  # there it issues nothing: it has no CA key
     assert not (out / "ca.key").exists()
-    assert pki.credential("planner", tmp_path / "planner-machine").cert.read_bytes() == (
-        tmp_path / "bridge-machine" / "pki" / "planner.pem"
-    ).read_bytes()
+    assert (
+        pki.credential("planner", tmp_path / "planner-machine").cert.read_bytes()
+        == (tmp_path / "bridge-machine" / "pki" / "planner.pem").read_bytes()
+    )
     with pytest.raises(pki.PkiError, match=r"no app credentials .*glovebox credentials app --export DIR"):
         pki.credential("app", tmp_path / "planner-machine")
 
