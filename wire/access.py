@@ -109,4 +109,3 @@ def size_limits(keys: Keys) -> list[dict]:
 
 def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: list[str]) -> dict:
     return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": key_exprs}
-
