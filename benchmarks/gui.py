@@ -22,11 +22,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import zstandard
 
 from app.gui import GIZMO_SCALE
 from benchmarks.markdown import write_section
-from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, pixel, up_login, wait_for
+from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, pixel, up_login, viser_metadata, wait_for
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 
@@ -43,12 +42,6 @@ WATCH = """() => {
     if (z && z[0] !== lastLive) { lastLive = z[0]; window.__live.push(Date.now()); }
   }).observe(document.body, {subtree: true, childList: true, characterData: true});
 }"""
-
-
-def _metadata(frame: bytes) -> bytes:
-    """The msgpack part of one of viser's websocket frames: [8-byte size, 8-byte zstd size, zstd bytes, buffers]."""
-    size, packed = int.from_bytes(frame[:8], "little"), int.from_bytes(frame[8:16], "little")
-    return zstandard.ZstdDecompressor().decompress(frame[16 : 16 + packed], max_output_size=size)
 
 
 def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
@@ -76,7 +69,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
             frames = []  # arrivals of the app's batches that carry the live status (one per refresh)
 
             def on_frame(payload) -> None:
-                if isinstance(payload, bytes) and b"bridge state" in _metadata(payload):
+                if isinstance(payload, bytes) and b"bridge state" in viser_metadata(payload):
                     frames.append(time.monotonic())
 
             page.on("websocket", lambda ws: ws.on("framereceived", on_frame))

@@ -120,6 +120,14 @@ def pixel(p, world) -> tuple[float, float]:
     return VIEW["width"] / 2 + focal * (d @ r) / (d @ f), VIEW["height"] / 2 - focal * (d @ u) / (d @ f)
 
 
+def viser_metadata(frame: bytes) -> bytes:
+    """The msgpack part of one of viser's websocket frames: [8-byte size, 8-byte zstd size, zstd bytes, buffers]."""
+    import zstandard
+
+    size, packed = int.from_bytes(frame[:8], "little"), int.from_bytes(frame[8:16], "little")
+    return zstandard.ZstdDecompressor().decompress(frame[16 : 16 + packed], max_output_size=size)
+
+
 def drag(page, a, b, steps: int = 25) -> None:
     """Press at pixel a, move to b in steps the browser sees as a drag, release."""
     page.mouse.move(*a)

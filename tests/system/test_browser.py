@@ -15,7 +15,7 @@ import pytest
 
 from app.gui import GIZMO_SCALE
 from app.users import FIRST
-from glovebox.harness import FLAGS, REPO, VIEW, NoBrowser, Stack, drag, log_in, pixel, up_login, wait_for
+from glovebox.harness import FLAGS, REPO, VIEW, NoBrowser, Stack, drag, log_in, pixel, up_login, viser_metadata, wait_for
 from glovebox.harness import chromium as find_chromium
 from wire import schema
 
@@ -45,7 +45,7 @@ def up(tmp_path):
         stack.close()
 
 
-def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
+def test_drag_preview_approve_execute_abort_in_chromium(up, world):
     from playwright.sync_api import sync_playwright
 
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
@@ -53,7 +53,7 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
         browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
         page = browser.new_page(viewport=VIEW)
         try:
-            _flow(page, up, robot, scene)
+            _flow(page, up, world)
         except Exception:
             page.screenshot(path=ARTIFACTS / "failed.png")
             raise
@@ -61,8 +61,9 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, robot, scene):
             browser.close()
 
 
-def _flow(page, stack: Stack, robot, scene) -> None:
+def _flow(page, stack: Stack, world) -> None:
     """The supervisor's steps 1-9, each checked in the page and on the wire."""
+    robot, scene = world.robot, world.scene
     states, plans = stack.states, stack.plans
     # 0. log in with the first supervisor's one-time URL, as `glovebox up` printed it
     log_in(page, up_login(stack.logs["up"]))
@@ -75,10 +76,10 @@ def _flow(page, stack: Stack, robot, scene) -> None:
     before = _fzmp(page.inner_text("body"))
 
     # 2. drag the gizmo's plane handle 30 cm forward with the mouse
-    z, off = robot.arm_height, GIZMO_SCALE / 4
+    z, off = world.work_height, GIZMO_SCALE / 4
     start = np.array([*scene.object_start, z])
     target = start + [0.0, 0.30, 0.0]
-    a, b = pixel(start + [off, off, 0.0]), pixel(target + [off, off, 0.0])
+    a, b = pixel(start + [off, off, 0.0], world), pixel(target + [off, off, 0.0], world)
     drag(page, a, b)
 
     # 3. a preview is shown, for a goal where the mouse left the gizmo: it reaches it, green
@@ -114,7 +115,7 @@ def _flow(page, stack: Stack, robot, scene) -> None:
     # 7. drag on, 20 cm further, beyond the reach: amber, the gap named, and approving it takes a confirmation
     here, beyond = target, target + [0.0, 0.20, 0.0]
     n = len(plans)
-    drag(page, pixel(here + [off, off, 0.0]), pixel(beyond + [off, off, 0.0]))
+    drag(page, pixel(here + [off, off, 0.0], world), pixel(beyond + [off, off, 0.0], world))
     wait_for(lambda: len(plans) > n, 30, "the preview of the goal beyond the reach")
     short = plans[-1]
     assert short.feasible and short.final_error > scene.goal_tolerance and short.binding
@@ -154,3 +155,85 @@ def _flow(page, stack: Stack, robot, scene) -> None:
     np.testing.assert_allclose(schema.unpack(again.start_q, robot.nq), held, atol=5e-3)  # from the measured configuration
     assert np.linalg.norm(schema.unpack(again.start_q, robot.nq) - schema.unpack(short.start_q, robot.nq)) > 0.05
     page.screenshot(path=ARTIFACTS / "7-replanned.png")
+
+
+@pytest.fixture
+def valkyrie():
+    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
+    from planner.world import load_world
+
+    return load_world("valkyrie")
+
+
+#: links of Valkyrie whose visual meshes the page must receive: the arms, the hands, the body, the legs
+VALKYRIE_LINKS = (
+    "leftForearmLink",
+    "rightForearmLink",
+    "leftPalm",
+    "rightPalm",
+    "torso",
+    "pelvis",
+    "leftFoot",
+    "rightKneePitchLink",
+)
+
+
+def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valkyrie):
+    """`glovebox up --scene valkyrie`: the page receives Valkyrie's meshes; a drag 5 cm forward is
+    previewed as reaching its target, approved, and executed to it, measured on the wire."""
+    from playwright.sync_api import sync_playwright
+
+    world, scene = valkyrie, valkyrie.scene
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    stack = Stack(tmp_path, segment_time=0.8, up=("--scene", "valkyrie"))
+    received = []  # the metadata of every batch the page receives
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
+            page = browser.new_page(viewport=VIEW)
+            page.on(
+                "websocket",
+                lambda ws: ws.on("framereceived", lambda f: isinstance(f, bytes) and received.append(viser_metadata(f))),
+            )
+            try:
+                log_in(page, up_login(stack.logs["up"]))
+                page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
+                page.get_by_text("IDLE", exact=True).wait_for(timeout=10_000)
+                time.sleep(1.5)
+                # Valkyrie's own meshes, under the live robot and the ghost
+                sent = b"".join(received)
+                for link in VALKYRIE_LINKS:
+                    assert b"/robot/" in sent and link.encode() in sent, link
+                assert b"/ghost/" in sent and b"left_port" in sent and b"right_port" in sent
+                page.screenshot(path=ARTIFACTS / "valkyrie-1-loaded.png")
+
+                z, off = world.work_height, GIZMO_SCALE / 4
+                start = np.array([*scene.object_start, z])
+                target = start + [0.0, 0.05, 0.0]
+                drag(page, pixel(start + [off, off, 0.0], world), pixel(target + [off, off, 0.0], world))
+                wait_for(lambda: stack.plans, 60, "the planner's preview of the dragged goal")
+                page.get_by_text(re.compile(r"Plan \S+: feasible, reaches the target")).wait_for(timeout=20_000)
+                plan = stack.plans[-1]
+                goal = schema.unpack(plan.goal, 2)
+                assert np.linalg.norm(goal - target[:2]) < 0.03, goal
+                assert len(plan.joint_names) == 14 and plan.final_error <= scene.goal_tolerance
+                page.screenshot(path=ARTIFACTS / "valkyrie-2-preview.png")
+
+                approve = page.get_by_role("button", name="Approve")
+                wait_for(lambda: approve.is_enabled(), 10, "Approve to be enabled")
+                approve.click()
+                page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+                page.screenshot(path=ARTIFACTS / "valkyrie-3-executing.png")
+                page.get_by_text(re.compile(r"executed: the bar ended at")).first.wait_for(timeout=30_000)
+                assert stack.states[-1].mode == "IDLE", (stack.states[-1].mode, stack.states[-1].fault)
+                ended = schema.unpack(stack.states[-1].object, 3)
+                assert np.linalg.norm(ended[:2] - goal) <= scene.goal_tolerance, ended
+                assert abs(ended[2] - z) <= scene.goal_tolerance, ended  # at the working height
+                page.screenshot(path=ARTIFACTS / "valkyrie-4-done.png")
+            except Exception:
+                page.screenshot(path=ARTIFACTS / "valkyrie-failed.png")
+                raise
+            finally:
+                browser.close()
+    finally:
+        stack.close()
