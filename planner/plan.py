@@ -121,6 +121,7 @@ class Plan:
         tolerance: m, the scene's goal_tolerance: within it the goal is reached.
         binding: what holds the bar back when it ends short (plan_goal only).
         settle: why the settle phase stopped, in words ("" without one).
+        start_gamma: (k,) N, the support at the start, as measured (None: none).
     """
 
     start: np.ndarray
@@ -130,6 +131,7 @@ class Plan:
     tolerance: float = 0.0
     binding: tuple[Binding, ...] = ()
     settle: str = ""
+    start_gamma: np.ndarray | None = None
 
     @property
     def feasible(self) -> bool:
@@ -268,6 +270,7 @@ class Planner:
         start: np.ndarray | None = None,
         cancelled: Callable[[], bool] | None = None,
         reach: Map | None = None,
+        start_gamma: np.ndarray | None = None,
     ) -> Plan:
         """The supervisor's goal (x, y of the bar's centre, m) from `start` (default: the initial grasp).
 
@@ -294,6 +297,7 @@ class Planner:
             routed = self._toward(theta, goal, self._route(reach.route(goal)), cancelled)
             if routed.feasible and routed.final_error < plan.final_error - 1e-4:
                 plan = routed
+        plan = dataclasses.replace(plan, start_gamma=None if start_gamma is None else np.asarray(start_gamma, float))
         return dataclasses.replace(self.bridged(plan), ms=(time.perf_counter() - t0) * 1e3)
 
     def bridged(self, plan: Plan, truncate: bool = True) -> Plan:
@@ -330,9 +334,10 @@ class Planner:
 
     @staticmethod
     def _stream(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
-        """(q, γ) at the stream's points: the start (no support), then each waypoint."""
+        """(q, γ) at the stream's points: the start, in the support measured there, then each waypoint."""
         k = len(plan.waypoints[0].gamma)
-        return np.array([plan.start, *(w.q for w in plan.waypoints)]), np.array([np.zeros(k), *(w.gamma for w in plan.waypoints)])
+        g0 = np.zeros(k) if plan.start_gamma is None else plan.start_gamma
+        return np.array([plan.start, *(w.q for w in plan.waypoints)]), np.array([g0, *(w.gamma for w in plan.waypoints)])
 
     def _bridge(self, plan: Plan, gap: Gap) -> Waypoint | None:
         """The waypoint inserted before the end of `gap`'s segment (see `bridged`); None if none verifies.
@@ -343,12 +348,12 @@ class Planner:
         """
         after = plan.waypoints[gap.segment]
         before = plan.waypoints[gap.segment - 1] if gap.segment > 0 else None
-        was = np.zeros(len(after.gamma), bool) if before is None else before.gamma > ACTIVE_FORCE
+        qs, gs = self._stream(plan)
+        was = gs[gap.segment] > ACTIVE_FORCE
         loaded = after.gamma > ACTIVE_FORCE
         mode = tuple(bool(b) for b in loaded | was)
         if not any(mode):  # no support on either side: the gap is the motion's own
             return None
-        qs, gs = self._stream(plan)
         split = interpolate(qs, gap.phase)
         tries = [(split, self.checker.evaluate(split, interpolate(gs, gap.phase), after.desired).object[:2])]
         if before is not None and (loaded & ~was).any():

@@ -206,7 +206,9 @@ class PlannerService:
         self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")
         # the map so far (it is built in this thread, between goals): its routes where the straight path ends short
         reach = self.reach.result() if self.reach is not None else None
-        plan = self.planner.plan_goal(target, start=q, cancelled=lambda: self._superseded(goal.goal_id), reach=reach)
+        plan = self.planner.plan_goal(
+            target, start=q, cancelled=lambda: self._superseded(goal.goal_id), reach=reach, start_gamma=gamma0
+        )
         if self._superseded(goal.goal_id):
             self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
             return
