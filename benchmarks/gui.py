@@ -8,6 +8,8 @@
   the paper's 9 waypoints from the start. Side by side: the planner with `--solver
   sqp` (ours) and `--solver ipopt`, and ours in a page at half resolution
   (`?fixedDpr=0.5`, viser's option for a browser without a GPU).
+- On Valkyrie (`--scene valkyrie`), beside the paper scene in the same run: the same
+  figures with its visual meshes in the page, each drag 8 cm forward (FORWARD).
 - State → browser: while a plan executes, how many of the app's batches with the
   live status arrive a second (the bridge publishes state at 100 Hz; the app draws
   at 25 Hz), and how many times a second the status text changes in the page.
@@ -44,15 +46,23 @@ WATCH = """() => {
 }"""
 
 
-def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
+#: where the drags go, from the bar's start (m): the paper's path end; on Valkyrie 8 cm forward,
+#: which it reaches without leaning (its stream to a lean can still fault the bridge: README,
+#: "Open on Valkyrie"), so the execution whose live rates are measured runs to its end
+FORWARD = {"paper": None, "valkyrie": np.array([0.0, 0.08])}
+
+
+def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "paper") -> dict:
     from playwright.sync_api import sync_playwright
 
-    world = load_world("paper")
+    world = load_world(scene_name)
     scene, z, off = world.scene, world.work_height, GIZMO_SCALE / 4
-    run_dir = tmp / f"{solver}-{time.monotonic_ns()}"  # a first run of `glovebox up`: its own $GLOVEBOX_HOME
+    run_dir = tmp / f"{scene_name}-{solver}-{time.monotonic_ns()}"  # a first run of `glovebox up`: its own $GLOVEBOX_HOME
     run_dir.mkdir()
     # the product's segment time and watchdog; the stack's mTLS bus, as `glovebox up` runs it
-    stack = Stack(run_dir, segment_time=PlannerConfig().segment_s, watchdog_ms=None, up=("--solver", solver))
+    stack = Stack(
+        run_dir, segment_time=PlannerConfig().segment_s, watchdog_ms=None, up=("--solver", solver, "--scene", scene_name)
+    )
     port = stack.gui_port
     parts = []
     stamps = {"goal": [], "plan": []}
@@ -79,7 +89,8 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
             page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
             time.sleep(1.5)
             page.evaluate(WATCH)
-            end = np.array([*(scene.object_start + scene.path_displacement), z])
+            forward = scene.path_displacement if FORWARD[scene_name] is None else FORWARD[scene_name]
+            end = np.array([*(scene.object_start + forward), z])
             targets = [end + [0.01 * (k % 2), 0.0, 0.0] for k in range(drags + 1)]
             here = np.array([*scene.object_start, z])
             latency = []
@@ -112,6 +123,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "") -> dict:
     return {
         "solver": solver,
         "query": query,
+        "scene": scene_name,
         "latency": np.array(latency),
         "live_hz": live,
         "ws_hz": ws_hz,
@@ -126,25 +138,32 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         # the alternative for a browser without a GPU: viser's own URL option, drawing at half resolution
-        runs = (("sqp", ""), ("sqp", "?fixedDpr=0.5"), ("ipopt", ""))
-        rows = [run(solver, args.drags, Path(d), query) for solver, query in runs]
+        runs = (("sqp", "", "paper"), ("sqp", "?fixedDpr=0.5", "paper"), ("ipopt", "", "paper"), ("sqp", "", "valkyrie"))
+        rows = [run(solver, args.drags, Path(d), query, scene) for solver, query, scene in runs]
     lines = [
         f"`python -m benchmarks.gui --drags {args.drags}`, {time.strftime('%Y-%m-%d')}. Headless Chromium (software WebGL),",
-        "`glovebox up` with the paper scene; each drag plans the paper's 9 waypoints from the start.",
+        "`glovebox up` with the paper scene (each drag plans the paper's 9 waypoints from the start), and with",
+        "Valkyrie's (`--scene valkyrie`: its visual meshes in the page; each drag plans 8 cm forward from the start).",
         "",
-        "| planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
+        "| scene | planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
         "| live status batches on the wire (1/s) | status text updates in the page (1/s) | browser frames (1/s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
         a, b, c = r["parts"]
         page = f"`{r['query']}`" if r["query"] else "default"
-        cells = [f"`--solver {r['solver']}`", page, *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c))]
+        cells = [
+            r["scene"],
+            f"`--solver {r['solver']}`",
+            page,
+            *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c)),
+        ]
         lines.append("| " + " | ".join([*cells, f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}"]) + " |")
-    ours, half, ipopt = rows
+    ours, half, ipopt, valkyrie = rows
     sqp = np.median(ours["latency"])
+    v_sqp = np.median(valkyrie["latency"])
     lines += [
         "",
         f"Median ratio ipopt/sqp: {np.median(ipopt['latency']) / sqp:.1f}x. Target: release → preview <= 100 ms: "
@@ -153,6 +172,9 @@ def main() -> None:
         + f"({ours['ws_hz']:.0f}/s), {'met' if ours['live_hz'] >= 20 else '**not met**'} on screen "
         + f"({ours['live_hz']:.1f}/s: the page draws {ours['fps']:.0f} frames/s with software WebGL; "
         + f"{half['live_hz']:.1f}/s at half resolution, {half['live_hz'] / ours['live_hz']:.1f}x).",
+        f"Valkyrie beside the paper scene: release → preview {v_sqp:.0f} ms against {sqp:.0f} ms "
+        + f"({v_sqp / sqp:.1f}x); browser frames {valkyrie['fps']:.1f}/s against {ours['fps']:.1f}/s "
+        + f"({valkyrie['fps'] / ours['fps']:.2f}x); status text {valkyrie['live_hz']:.1f}/s against {ours['live_hz']:.1f}/s.",
     ]
     text = "\n".join(lines)
     print(text)

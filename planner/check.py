@@ -172,6 +172,26 @@ class Checker:
         self.palms = [(arm, robot.frame_id(arm.palm)) for arm in scene.arms]
         self.wall_rules = wall_rules(robot, scene, arm_chains(robot, scene, self.candidates))
 
+    def held(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eqs. 1-4 at q with the supports that touch: (the ZMP (2,) m, which supports are lost (k,)).
+
+        A support is lost where γ > 0 is asked of a link farther than CONTACT_TOLERANCE from its
+        edge or rim: it carries nothing. The ZMP alone, without `evaluate`'s Jacobians and Eq. 10.
+        """
+        model, data = self.robot.model, self.data
+        pin.framesForwardKinematics(model, data, q)
+        hands = [np.array(data.oMf[fid].translation) for _, fid in self.palms]
+        com = self.robot.com(data, q)
+        points, forces, lost = [], [], np.zeros(len(self.candidates), bool)
+        for k, c in enumerate(self.candidates):
+            M = data.oMi[c.joint]
+            geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(model.joints[c.joint]))
+            lost[k] = gamma[k] > ACTIVE_FORCE and float(geo.phi) > CONTACT_TOLERANCE
+            forces.append(np.asarray(geo.force(0.0 if lost[k] else float(gamma[k])), dtype=float))
+            points.append(np.asarray(geo.axis_point, dtype=float))
+        out = np.asarray(self.fun(np.concatenate([*hands, com, *points, *forces]))).ravel()
+        return out[-4:-2], lost
+
     def evaluate(self, q: np.ndarray, gamma: np.ndarray, desired: np.ndarray) -> Evaluation:
         """The configuration q holding support forces γ (N), with p_o^d = desired (x, y)."""
         robot, scene = self.robot, self.scene
@@ -327,12 +347,8 @@ def between(
     centre = checker.scene.zmp_desired
     for i in range(first, len(path) - 1):
         for s in np.arange(1, samples + 1) / (samples + 1):
-            q, g = interpolate(path, i + s), interpolate(gamma, i + s)
-            ev = checker.evaluate(q, g, np.zeros(2))
-            away = np.array([c.phi > CONTACT_TOLERANCE for c in ev.contacts]) & (g > ACTIVE_FORCE)
-            if away.any():
-                ev = checker.evaluate(q, np.where(away, 0.0, g), np.zeros(2))
-            zmp = float(np.linalg.norm(ev.zmp - centre))
-            if zmp > limit:
-                return Gap(i, i + float(s), zmp, tuple(n for n, a in zip(names, away) if a))
+            zmp, lost = checker.held(interpolate(path, i + s), interpolate(gamma, i + s))
+            distance = float(np.linalg.norm(zmp - centre))
+            if distance > limit:
+                return Gap(i, i + float(s), distance, tuple(n for n, a in zip(names, lost) if a))
     return None

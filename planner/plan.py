@@ -33,6 +33,7 @@ from planner import modes
 from planner.check import Checker, Evaluation, Gap, between, violations
 from planner.contact import ACTIVE_FORCE
 from planner.errors import PlanningError
+from planner.modes import TOUCHING
 from planner.nlp import ContactNLP, Options, Solution
 from planner.trajectory import interpolate
 from planner.world import World
@@ -356,7 +357,8 @@ class Planner:
             return None
         split = interpolate(qs, gap.phase)
         tries = [(split, self.checker.evaluate(split, interpolate(gs, gap.phase), after.desired).object[:2])]
-        if before is not None and (loaded & ~was).any():
+        apart = np.array([c.phi > TOUCHING for c in before.evaluation.contacts]) if before is not None else loaded
+        if before is not None and (loaded & ~was & apart).any():  # the link is still to touch its support
             tries.insert(0, (before.q, before.evaluation.object[:2]))
         for theta, desired in tries:
             res = self.nlp.solve(theta, desired, mode=mode)

@@ -125,16 +125,15 @@ def _streamed_zmp(valkyrie, plan, rate_hz: float = 500.0) -> float:
     return worst
 
 
-#: open (issue 14): where a forearm slides along its rim, joint-space interpolation lifts it off
-#: between the check's samples (planner.check.between); the stream then leaves r_s (0.0708 m
-#: against 0.07 on this goal) and the bridge faults, latched, mid-motion
-SLIDES_OFF = pytest.mark.xfail(strict=False, reason="the stream leaves r_s between the check's samples (issue 14, open)")
+#: goals (m from the bar's start) of the wide-goal grid that lean, 163-698 N on the rims, and the 40 cm one
+LEANING = [(0.0, 0.12), (0.05, 0.10), (0.0, 0.15), (0.0, 0.225), (0.05, 0.225), (-0.10, 0.3125), (0.0, 0.40)]
 
 
-@pytest.mark.parametrize("goal", [(0.0, 0.12), (0.05, 0.10), pytest.param((0.0, 0.15), marks=SLIDES_OFF)])
+@pytest.mark.parametrize("goal", LEANING)
 def test_between_waypoints_the_measured_zmp_stays_inside_the_circle(valkyrie, goal):
-    """Each waypoint holds; so must the stream between them, where a forearm not yet on its rim
-    carries nothing (12 cm forward, unbridged, reached 0.0736 m against r_s = 0.07 and faulted the bridge)."""
+    """Each waypoint holds; so must the stream between them, command by command through the simulated
+    robot, where a forearm not yet on its rim carries nothing (12 cm forward, unbridged, reached
+    0.0736 m against r_s = 0.07 and faulted the bridge)."""
     plan = valkyrie.plan_goal(valkyrie.scene.object_start + np.array(goal))
     assert plan.feasible, plan.reason
     assert _streamed_zmp(valkyrie, plan) <= valkyrie.scene.safe_radius

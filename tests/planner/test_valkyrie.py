@@ -140,11 +140,6 @@ def test_the_nlps_torque_rows_are_eq10_exactly(path_doc, valkyrie):
         assert x[lay.own].shape == (2,)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="open (issue 14): the stream to the first lean cannot always be bridged (Planner.bridged), and the plan "
-    "then ends before it, named; unbridged it reached the goal but the stream faulted the bridge at ZMP 0.0736 m",
-)
 def test_a_goal_within_reach_is_reached(valkyrie):
     plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.15])
     assert plan.feasible and plan.reached and plan.final_error <= valkyrie.scene.goal_tolerance

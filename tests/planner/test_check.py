@@ -1,0 +1,69 @@
+"""planner.check: the ZMP with the supports that touch (`Checker.held`), and the stream between a path's points (`between`)."""
+
+import numpy as np
+import pytest
+
+from planner.check import between
+from planner.contact import CONTACT_TOLERANCE
+from planner.nlp import Options
+from planner.plan import Planner
+
+
+@pytest.fixture(scope="module")
+def valkyrie():
+    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
+    from planner.world import load_world
+
+    return Planner(load_world("valkyrie"), Options(solver="sqp"))
+
+
+@pytest.fixture(scope="module")
+def leaning(valkyrie):
+    """Valkyrie's plan 12 cm forward as planned waypoint by waypoint (not bridged), and its first waypoint that leans."""
+    valkyrie.bridged = lambda plan, truncate=True: plan  # the planner as it was before it checked its stream
+    try:
+        raw = valkyrie.plan_goal(valkyrie.scene.object_start + [0.0, 0.12])
+    finally:
+        del valkyrie.bridged
+    k = next(i for i, w in enumerate(raw.waypoints) if w.gamma.max() > 1.0)
+    return raw, k
+
+
+def test_held_is_the_full_evaluations_zmp_where_the_supports_touch(valkyrie, leaning, world):
+    # a planner of its own: the shared one's next plans would start from this plan's QP hot-starts
+    paper = Planner(world, Options(solver="sqp"))
+    for checker, plan in ((valkyrie.checker, leaning[0]), (paper.checker, paper.plan())):
+        for w in plan.waypoints:
+            zmp, lost = checker.held(w.q, w.gamma)
+            np.testing.assert_allclose(zmp, w.evaluation.zmp, atol=1e-12)
+            assert not lost.any()
+
+
+def test_a_support_off_its_rim_carries_nothing(valkyrie, leaning):
+    """The leaning waypoint's forces asked of the configuration before it, whose forearms are still off their rims."""
+    plan, k = leaning
+    before, lean = plan.waypoints[k - 1], plan.waypoints[k]
+    phi = np.array([c.phi for c in before.evaluation.contacts])
+    far = (lean.gamma > 1.0) & (phi > CONTACT_TOLERANCE)
+    assert far.any(), phi
+    zmp, lost = valkyrie.checker.held(before.q, lean.gamma)
+    np.testing.assert_array_equal(lost, far)
+    unloaded = valkyrie.checker.evaluate(before.q, np.where(far, 0.0, lean.gamma), np.zeros(2))
+    np.testing.assert_allclose(zmp, unloaded.zmp, atol=1e-12)
+
+
+def test_between_finds_a_force_planned_before_its_link_touches(valkyrie, leaning):
+    """Between the waypoint before the lean and the lean, the force is interpolated in while the
+    forearms are still off their rims: the bar's load stays on the feet, and the ZMP leaves r_s."""
+    plan, k = leaning
+    scene = valkyrie.scene
+    path, gamma = valkyrie._stream(plan)
+    gap = between(valkyrie.checker, path, gamma, scene.safe_radius)
+    assert gap is not None and gap.segment == k and k < gap.phase < k + 1 and gap.zmp > scene.safe_radius
+    assert gap.missing and "outside" in gap.words(scene.safe_radius) and "not there" in gap.words(scene.safe_radius)
+    # the points themselves are inside: only the stream between them is not
+    assert all(np.linalg.norm(w.evaluation.zmp - scene.zmp_desired) <= scene.safe_radius for w in plan.waypoints)
+    # bridged, the same goal's plan has no gap
+    bridged = valkyrie.bridged(plan)
+    assert bridged.feasible and len(bridged.waypoints) > len(plan.waypoints)
+    assert between(valkyrie.checker, *valkyrie._stream(bridged), scene.safe_radius) is None
