@@ -237,3 +237,45 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 browser.close()
     finally:
         stack.close()
+    _valkyrie_recording_reads_back(tmp_path, world, plan)
+
+
+def _valkyrie_recording_reads_back(tmp_path, world, plan) -> None:
+    """The session's recording, as `glovebox report` and `glovebox replay` read it: Valkyrie's 14 joints."""
+    import json
+    import threading
+
+    from app.replay import Timeline, replay
+    from glovebox.harness import free_port
+    from records import recording
+    from records.summary import report
+
+    (path,) = (tmp_path / "recordings").glob("*.mcap")
+    assert recording.scene_of(path, None).robot.name == "valkyrie.toml"  # the scene attached to the recording
+    text = report(path, tmp_path / "report")
+    assert f"Motion of plan {plan.plan_id}" in text
+    summary = json.loads((tmp_path / "report" / "summary.json").read_text())
+    assert summary["ended_in"] == "IDLE" and summary["zmp_margin_min_m"] >= 0
+    for name in ("configurations.png", "zmp.png", "forces.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 10_000
+    records = list(recording.read(path))
+    tl = Timeline(records, world.robot, world.candidates)
+    last = [r for r in tl.records if r.topic == "state"][-1]
+    tl.seek(tl.duration)
+    np.testing.assert_array_equal(tl.sup.live.q, schema.unpack(last.message.q, 14))
+    # the replay's GUI, Valkyrie's meshes and all, comes up and stops
+    stop, ready, errors = threading.Event(), threading.Event(), []
+
+    def run():
+        try:
+            replay(path, "127.0.0.1", free_port(), stop, ready)
+        except Exception as exc:
+            errors.append(exc)
+            ready.set()
+
+    t = threading.Thread(target=run)
+    t.start()
+    assert ready.wait(60)
+    stop.set()
+    t.join(10)
+    assert errors == []
