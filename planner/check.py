@@ -184,9 +184,13 @@ class Checker:
         com = self.robot.com(data, q)
         points, forces, lost = [], [], np.zeros(len(self.candidates), bool)
         for k, c in enumerate(self.candidates):
+            if gamma[k] <= ACTIVE_FORCE:  # no force asked: none to lose, and its point does not matter
+                points.append(np.zeros(3))
+                forces.append(np.zeros(3))
+                continue
             M = data.oMi[c.joint]
             geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(model.joints[c.joint]))
-            lost[k] = gamma[k] > ACTIVE_FORCE and float(geo.phi) > CONTACT_TOLERANCE
+            lost[k] = float(geo.phi) > CONTACT_TOLERANCE
             forces.append(np.asarray(geo.force(0.0 if lost[k] else float(gamma[k])), dtype=float))
             points.append(np.asarray(geo.axis_point, dtype=float))
         out = np.asarray(self.fun(np.concatenate([*hands, com, *points, *forces]))).ravel()

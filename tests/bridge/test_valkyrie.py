@@ -125,7 +125,7 @@ def _streamed_zmp(valkyrie, plan, rate_hz: float = 500.0) -> float:
     return worst
 
 
-#: goals (m from the bar's start) of the wide-goal grid that lean, 163-698 N on the rims, and the 40 cm one
+#: goals (m from the bar's start) that lean on the rims, up to ~700 N, from the wide-goal grid and the 40 cm one
 LEANING = [(0.0, 0.12), (0.05, 0.10), (0.0, 0.15), (0.0, 0.225), (0.05, 0.225), (-0.10, 0.3125), (0.0, 0.40)]
 
 
