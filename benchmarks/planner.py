@@ -20,7 +20,9 @@ Each solves the same waypoint NLP (Eq. 6) and the same terminal NLP (the settle)
    final error any motion could reach; the planner's optimality gap is its final
    error less that.
 3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and
-   without (for Valkyrie also the goal at its own path's end, which it can nearly reach).
+   without, and with the map but the stream between waypoints unchecked (`Planner.bridged`
+   off, as before issue 14), interleaved (for Valkyrie also the goal at its own path's end,
+   which it can nearly reach).
 4. The reach map from the start, `--maps` times: its build time (measured first: the
    last one is the map the wide goals use).
 Writes the tables to BENCHMARKS.md, a section per scene.
@@ -186,14 +188,21 @@ def main() -> None:
     far = scene.object_start + [0.0, 0.40]
     own = scene.object_start + scene.path_displacement  # the scene's own path's end
     timed = {"40 cm": far} if np.allclose(own, far) else {"40 cm": far, "the scene's path end": own}
-    timing = {k: ([], []) for k in timed}
+    timing = {k: ([], [], []) for k in timed}
     last = {}
-    for _ in range(args.timing):  # interleaved: with the map, as the GUI plans, and without
+    for _ in range(args.timing):  # interleaved: with the map, as the GUI plans; without; with, its stream unchecked
         for name, goal in timed.items():
             for rmap, out in zip((m, None), timing[name]):
                 t0 = time.perf_counter()
                 last[name] = sqp.plan_goal(goal, reach=rmap)
                 out.append((time.perf_counter() - t0) * 1e3)
+            sqp.bridged = lambda plan, truncate=True: plan  # the planner before its stream was checked (issue 14)
+            try:
+                t0 = time.perf_counter()
+                sqp.plan_goal(goal, reach=m)
+                timing[name][2].append((time.perf_counter() - t0) * 1e3)
+            finally:
+                del sqp.bridged
     ipopt_times = []
     for _ in range(max(1, args.timing // 7)):  # IPOPT on the same goal, for the ratio (no reach map: it would take minutes)
         t0 = time.perf_counter()
@@ -261,12 +270,14 @@ def main() -> None:
     counts = m.counts()
     lines.append("")
     for name, goal in timed.items():
-        with_map, bare = timing[name]
+        with_map, bare, unchecked = timing[name]
         plan = last[name]
         lines.append(
             f"{name[0].upper() + name[1:]} goal ({goal[0]:.2f}, {goal[1]:.2f}), settle included, x {args.timing}: median "
             f"{np.median(with_map):.1f} ms (p90 {np.percentile(with_map, 90):.1f}) with the reach map, "
-            f"{np.median(bare):.1f} ms without; it ends {1e3 * plan.final_error:.1f} mm from the goal "
+            f"{np.median(bare):.1f} ms without, {np.median(unchecked):.1f} ms with the map and its stream between "
+            f"waypoints unchecked (the check: {np.median(with_map) / np.median(unchecked):.2f}x); "
+            f"it ends {1e3 * plan.final_error:.1f} mm from the goal "
             f"({'reached' if plan.reached else 'short: ' + plan.shortfall})."
         )
     n_ipopt, ipopt_median = len(ipopt_times), np.median(ipopt_times)
