@@ -308,17 +308,18 @@ class Planner:
         nothing while its link is off its edge or rim (`between`). Each gap gets a waypoint
         (`_bridge`): where a support engages, one before it with the bar where it was and the
         arm already on the support (make contact, then move); where the supports are the same
-        at both ends (a forearm that leaves its rim mid-way), one where the stream fails. A gap that remains ends a
-        goal's plan before it (`truncate`: short, the gap named) or fails the waypoint after it.
+        at both ends (a forearm that leaves its rim mid-way), one where the stream fails. A gap
+        that remains ends a goal's plan before it (`truncate`: short, the gap named) or fails
+        the waypoint after it.
         """
-        gap, first = None, 0
-        for _ in range(MAX_BRIDGES + 1):
+        first = 0
+        for inserted_so_far in range(MAX_BRIDGES + 1):
             if not plan.feasible:
                 return plan
             gap = between(self.checker, *self._stream(plan), self.scene.safe_radius, first=first)
             if gap is None:
                 return plan
-            inserted = self._bridge(plan, gap)
+            inserted = self._bridge(plan, gap) if inserted_so_far < MAX_BRIDGES else None
             if inserted is None:
                 break
             wps = list(plan.waypoints)
@@ -365,7 +366,8 @@ class Planner:
             ev = self.checker.evaluate(res.q, res.gamma, desired)
             if res.success and not violations(self.robot, self.scene, ev):
                 ms, phase = res.seconds * 1e3, (after if before is None else before).phase
-                return Waypoint(0, Status.SOLVED, "", res.q, desired, res.gamma, res.slack, ms, res.iterations, "sqp", ev, phase)
+                solver = self.options.solver
+                return Waypoint(0, Status.SOLVED, "", res.q, desired, res.gamma, res.slack, ms, res.iterations, solver, ev, phase)
         return None
 
     def _path(self, theta, path, cancelled) -> tuple[list[Waypoint], Solution | None, bool]:
