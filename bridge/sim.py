@@ -97,13 +97,13 @@ class SimRobot:
         gamma = np.zeros(len(self.candidates))
         # what the servos hold the arms' own weight with is no push on a support
         pushed = self.tau - gravity_torque(self.robot, self.scene, data, self.q)
-        if np.linalg.norm(pushed - tau_h) <= EXACT * (1.0 + np.linalg.norm(self.tau)):
+        scale = EXACT * (1.0 + np.linalg.norm(self.tau))
+        if np.linalg.norm(pushed - tau_h) <= scale:
             # τ = τ_g + τ_h: Eq. 10 with no support at all, as the controller commands before
             # the first contact. A touching link then carries nothing; N_S over it would have
             # its edge take the part of the bar's load along its normal, (J_Sᵀ)⁺τ_h
             return gamma, unit, points, h_c
         touching = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
-        scale = EXACT * (1.0 + np.linalg.norm(self.tau))
         # the smallest set of touching supports that reads τ as Eq. 10 exactly: a link that
         # touches but that the torque does not push carries nothing (N_S over it would hand it
         # part of the bar's load: 206 N on Valkyrie's left rim where the plan has 0)
@@ -117,11 +117,8 @@ class SimRobot:
         for _ in range(len(self.candidates) + 1):  # no exact reading: drop unloaded supports from N_S until the set settles
             if not loaded:
                 break
-            N_S = torque.support_nullspace([unit[k].jacobian for k in loaded], self.robot.nq)
-            # column k: the joint torque of a unit push of link k on its edge, J_kᵀ (−f_k)
-            A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in loaded])
             gamma[:] = 0.0
-            gamma[loaded] = nnls(A, pushed - N_S @ tau_h)[0]
+            gamma[loaded] = self._read(unit, loaded, pushed, tau_h)[0]
             still = [k for k in loaded if gamma[k] > ACTIVE_FORCE]
             if still == loaded:
                 break
@@ -131,6 +128,7 @@ class SimRobot:
     def _read(self, unit, subset: list[int], pushed: np.ndarray, tau_h: np.ndarray) -> tuple[np.ndarray, float]:
         """γ ≥ 0 of the supports in `subset` that best explain τ by Eq. 10, and the residual (N·m)."""
         N_S = torque.support_nullspace([unit[k].jacobian for k in subset], self.robot.nq)
+        # column k: the joint torque of a unit push of link k on its edge or rim, J_kᵀ (−f_k)
         A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in subset])
         return nnls(A, pushed - N_S @ tau_h)
 
