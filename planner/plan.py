@@ -135,6 +135,14 @@ class Plan:
     start_gamma: np.ndarray | None = None
 
     @property
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """((P, n) rad, (P, k) N): q and γ at the points the stream interpolates between, the start
+        (in the support measured there) and then each waypoint."""
+        k = len(self.waypoints[0].gamma)
+        g0 = np.zeros(k) if self.start_gamma is None else self.start_gamma
+        return np.array([self.start, *(w.q for w in self.waypoints)]), np.array([g0, *(w.gamma for w in self.waypoints)])
+
+    @property
     def feasible(self) -> bool:
         """Every waypoint solved (and there is at least one): safe to execute, whether it reaches its goal or not."""
         return bool(self.waypoints) and all(w.solved for w in self.waypoints)
@@ -316,7 +324,7 @@ class Planner:
         for inserted_so_far in range(MAX_BRIDGES + 1):
             if not plan.feasible:
                 return plan
-            gap = between(self.checker, *self._stream(plan), self.scene.safe_radius, first=first)
+            gap = between(self.checker, *plan.points, self.scene.safe_radius, first=first)
             if gap is None:
                 return plan
             inserted = self._bridge(plan, gap) if inserted_so_far < MAX_BRIDGES else None
@@ -334,13 +342,6 @@ class Planner:
         wps[gap.segment] = dataclasses.replace(wps[gap.segment], status=Status.FAILED, reason=why)
         return dataclasses.replace(plan, waypoints=tuple(wps))
 
-    @staticmethod
-    def _stream(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
-        """(q, γ) at the stream's points: the start, in the support measured there, then each waypoint."""
-        k = len(plan.waypoints[0].gamma)
-        g0 = np.zeros(k) if plan.start_gamma is None else plan.start_gamma
-        return np.array([plan.start, *(w.q for w in plan.waypoints)]), np.array([g0, *(w.gamma for w in plan.waypoints)])
-
     def _bridge(self, plan: Plan, gap: Gap) -> Waypoint | None:
         """The waypoint inserted before the end of `gap`'s segment (see `bridged`); None if none verifies.
 
@@ -350,7 +351,7 @@ class Planner:
         """
         after = plan.waypoints[gap.segment]
         before = plan.waypoints[gap.segment - 1] if gap.segment > 0 else None
-        qs, gs = self._stream(plan)
+        qs, gs = plan.points
         was = gs[gap.segment] > ACTIVE_FORCE
         loaded = after.gamma > ACTIVE_FORCE
         mode = tuple(bool(b) for b in loaded | was)

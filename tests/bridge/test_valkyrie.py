@@ -114,7 +114,7 @@ def _streamed_zmp(valkyrie, plan, rate_hz: float = 500.0) -> float:
     """m: the largest ZMP distance the simulated robot measures along the stream of `plan`, command by command."""
     ctrl = Controller(valkyrie.robot, valkyrie.scene, valkyrie.candidates)
     sim = SimRobot(valkyrie.robot, valkyrie.scene, valkyrie.candidates, plan.start)
-    qs, gs = valkyrie._stream(plan)
+    qs, gs = plan.points
     durations = np.full(len(qs) - 1, 0.5)
     worst = 0.0
     for seq in range(stream_length(rate_hz, durations)):

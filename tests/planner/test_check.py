@@ -57,7 +57,7 @@ def test_between_finds_a_force_planned_before_its_link_touches(valkyrie, leaning
     forearms are still off their rims: the bar's load stays on the feet, and the ZMP leaves r_s."""
     plan, k = leaning
     scene = valkyrie.scene
-    path, gamma = valkyrie._stream(plan)
+    path, gamma = plan.points
     gap = between(valkyrie.checker, path, gamma, scene.safe_radius)
     assert gap is not None and gap.segment == k and k < gap.phase < k + 1 and gap.zmp > scene.safe_radius
     assert gap.missing and "outside" in gap.words(scene.safe_radius) and "not there" in gap.words(scene.safe_radius)
@@ -66,4 +66,4 @@ def test_between_finds_a_force_planned_before_its_link_touches(valkyrie, leaning
     # bridged, the same goal's plan has no gap
     bridged = valkyrie.bridged(plan)
     assert bridged.feasible and len(bridged.waypoints) > len(plan.waypoints)
-    assert between(valkyrie.checker, *valkyrie._stream(bridged), scene.safe_radius) is None
+    assert between(valkyrie.checker, *bridged.points, scene.safe_radius) is None
