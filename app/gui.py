@@ -207,6 +207,7 @@ class Gui:
         self.candidates, self.arm_z = list(candidates), work_z
         self.trails = {"zmp": deque(maxlen=TRAIL), "fzmp": deque(maxlen=TRAIL)}
         self._refreshes = 0
+        self._ranges: list[tuple[float, float]] = []  # the plots' y ranges as last sent
         self.preview_id = ""
         self._last_step_time = time.monotonic()
         self._lock = threading.Lock()
@@ -665,5 +666,8 @@ class Gui:
         self.plot_force.data = (t, *d[1 : 1 + arms])
         self.plot_tau.data = (t, d[1 + arms], d[2 + arms])
         self.plot_zmp.data = (t, d[3 + arms], np.full_like(t, self.scene.safe_radius))
-        for plot, (lo, hi) in zip((self.plot_force, self.plot_tau, self.plot_zmp), self.sup.plot_ranges()):
-            plot.scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(lo, hi))}
+        ranges = self.sup.plot_ranges(d)
+        if ranges != self._ranges:  # a scales dict is sent again whenever it is assigned
+            self._ranges = ranges
+            for plot, (lo, hi) in zip((self.plot_force, self.plot_tau, self.plot_zmp), ranges):
+                plot.scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(lo, hi))}

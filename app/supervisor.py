@@ -565,10 +565,10 @@ class Supervisor:
             gap = float(np.linalg.norm(self.done[1] - p.goal))
             return f"plan {plan_id} executed: the bar ended at ({x:.3f}, {y:.3f}), {100 * gap:.1f} cm from the target"
 
-    def plot_ranges(self) -> list[tuple[float, float]]:
-        """A y range per plot (forces, torque, ZMP), padded, never narrower than its MIN_SPAN: a
-        value that stays constant is drawn as a line, not on an axis labelled "19.29 19.29 19.29"."""
-        d = self.plot_data()
+    def plot_ranges(self, d: np.ndarray | None = None) -> list[tuple[float, float]]:
+        """A y range per plot (forces, torque, ZMP) of `d` (default: `plot_data()`), padded, never narrower than its
+        MIN_SPAN: a value that stays constant is drawn as a line, not on an axis labelled "19.29 19.29 19.29"."""
+        d = self.plot_data() if d is None else d
         arms = len(self.arms)
         groups = [d[1 : 1 + arms], d[1 + arms : 3 + arms], d[3 + arms : 4 + arms]]
         out = []

@@ -54,6 +54,7 @@ from urllib.parse import quote, urlsplit
 import msgspec
 
 from app.errors import LoginError, UserError
+from wire.schema import MAX_NAME  # a user name travels as `who`
 
 #: the files in $GLOVEBOX_HOME
 FILE = "users.json"
@@ -71,7 +72,6 @@ MAX_SESSIONS = 16
 SCRYPT_N, SCRYPT_R, SCRYPT_P = 2**14, 8, 1
 #: the first supervisor's name, made by `glovebox up` on first run
 FIRST = "supervisor"
-MAX_NAME = 64  # as a name on the wire (wire.schema.MAX_NAME): it travels as `who`
 NAME_CHARS = "._-@"
 INVALID_LINK = (
     "this login link is not valid: it was used already (a link works once), it expired "

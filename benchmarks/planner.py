@@ -62,7 +62,6 @@ class Slsqp:
 
     def __init__(self, nlp: ContactNLP):
         self.nlp, self.layout = nlp, nlp.layout
-        self.phi_rows, self.row_names, self.chains = nlp.phi_rows, nlp.row_names, nlp.chains
         x, p = nlp.x, nlp.p
         self.f = ca.Function("f", [x, p], [nlp.f, ca.gradient(nlp.f, x)])
         self.g = ca.Function("g", [x, p], [nlp.g, ca.jacobian(nlp.g, x)])
