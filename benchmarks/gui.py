@@ -9,7 +9,7 @@
   sqp` (ours) and `--solver ipopt`, and ours in a page at half resolution
   (`?fixedDpr=0.5`, viser's option for a browser without a GPU).
 - On Valkyrie (`--scene valkyrie`), beside the paper scene in the same run: the same
-  figures with its visual meshes in the page, each drag 8 cm forward (FORWARD).
+  figures with its visual meshes in the page, each drag 15 cm forward, leaning (FORWARD).
 - State → browser: while a plan executes, how many of the app's batches with the
   live status arrive a second (the bridge publishes state at 100 Hz; the app draws
   at 25 Hz), and how many times a second the status text changes in the page.
@@ -46,10 +46,10 @@ WATCH = """() => {
 }"""
 
 
-#: where the drags go, from the bar's start (m): the paper's path end; on Valkyrie 8 cm forward,
-#: which it reaches without leaning (its stream to a lean can still fault the bridge: README,
-#: "Open on Valkyrie"), so the execution whose live rates are measured runs to its end
-FORWARD = {"paper": None, "valkyrie": np.array([0.0, 0.08])}
+#: where the drags go, from the bar's start (m): the paper's path end; on Valkyrie 15 cm forward,
+#: which it reaches leaning on both rims (~250 N each), so each preview plans the lean and the
+#: execution whose live rates are measured carries it
+FORWARD = {"paper": None, "valkyrie": np.array([0.0, 0.15])}
 
 
 def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "paper") -> dict:
@@ -143,7 +143,8 @@ def main() -> None:
     lines = [
         f"`python -m benchmarks.gui --drags {args.drags}`, {time.strftime('%Y-%m-%d')}. Headless Chromium (software WebGL),",
         "`glovebox up` with the paper scene (each drag plans the paper's 9 waypoints from the start), and with",
-        "Valkyrie's (`--scene valkyrie`: its visual meshes in the page; each drag plans 8 cm forward from the start).",
+        "Valkyrie's (`--scene valkyrie`: its visual meshes in the page; each drag plans 15 cm forward from the start,",
+        "leaning on the rims).",
         "",
         "| scene | planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
