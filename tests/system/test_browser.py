@@ -38,7 +38,7 @@ def _fzmp(text: str) -> float:
 @pytest.fixture
 def up(tmp_path):
     """`glovebox up` (bridge, planner, app, recorder), first run in its $GLOVEBOX_HOME, and a probe on its bus."""
-    stack = Stack(tmp_path, segment_time=0.8, up=())
+    stack = Stack(tmp_path, segment_time=1.5, up=())  # the short plan's motion outlasts a loaded runner's click
     try:
         yield stack
     finally:
@@ -129,14 +129,19 @@ def _flow(page, stack: Stack, world) -> None:
     assert states[-1].mode == "IDLE"  # not before the confirmation
     confirm.click()
 
-    # 8. Abort mid-motion: the bridge holds, latched
-    page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
-    wait_for(lambda: states[-1].mode == "EXECUTING", 5, "the execution on the wire")
+    # 8. Abort mid-motion: the bridge holds, latched. Clicked as soon as the wire says EXECUTING, not
+    # after the page does too: a loaded CI runner's page can lag the short plan's few seconds of motion
+    wait_for(lambda: states[-1].mode == "EXECUTING", 10, "the execution on the wire")
+    k, clicked = len(states) - 1, time.monotonic()
     page.get_by_role("button", name="Abort").click()
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
     wait_for(lambda: states[-1].mode == "ABORTED", 5, "the bridge to hold")
+    modes = [s.mode for s in states[k:]]
+    ended = modes[: modes.index("ABORTED")]
+    late = time.monotonic() - clicked
+    assert "IDLE" not in ended, f"the motion ended before the abort reached the bridge ({late:.1f} s after the click)"
     assert f"aborted by {FIRST}" in states[-1].fault  # the logged-in user's name, not the browser's
-    assert states[-1].phase < len(short.waypoints)  # it stopped short of the last waypoint
+    assert states[-1].phase < len(short.waypoints), states[-1].phase  # short of the path's end: [start, waypoints…]
     page.screenshot(path=ARTIFACTS / "6-aborted.png")
 
     # 9. Reset (confirmed), then Replan: the same goal, planned again from where the abort left the robot
