@@ -458,8 +458,7 @@ class Gui:
 
     def _replan(self, event) -> None:
         client = event.client
-        ok, why = self.sup.replan_check(str(client.client_id))
-        out = self.sup.replan(str(client.client_id)) if ok else why
+        out = self.sup.replan(str(client.client_id))
         if isinstance(out, str):
             self._notify(client, "Not replanned", out)
             return

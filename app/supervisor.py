@@ -325,16 +325,21 @@ class Supervisor:
             self.owner = self.holder = None
             return Control(True, f"control: {name}'s browser {client} closed: nobody holds control")
 
-    def _may_take(self, client: str) -> tuple[User | None, str]:
-        """The user taking control, or why this browser may not."""
+    def _supervisor(self, client: str) -> tuple[User | None, str]:
+        """This browser's user when it is a logged-in supervisor, or why it is not."""
         me = self.person(client)
         if me is None:
             return None, "this browser's login ended (expired, or its user was removed): open a new login link"
         if me.role is not Role.SUPERVISOR:
             return None, f"{me.name} is an observer: observers command nothing but Abort and E-STOP"
-        if self.owner == client:
-            return None, f"{me.name} holds control already"
         return me, ""
+
+    def _may_take(self, client: str) -> tuple[User | None, str]:
+        """The user taking control, or why this browser may not."""
+        me, why = self._supervisor(client)
+        if me is not None and self.owner == client:
+            return None, f"{me.name} holds control already"
+        return me, why
 
     def take_control(self, client: str) -> Control:
         """Control to this browser, when its user may have it without an override."""
@@ -371,14 +376,10 @@ class Supervisor:
 
     def _may_not_command(self, client: str) -> str:
         """Why this browser may not command (goals, approve, replan, reset); "" when it may."""
-        me = self.person(client)
-        if me is None:
-            return "this browser's login ended (expired, or its user was removed): open a new login link"
-        if me.role is not Role.SUPERVISOR:
-            return f"{me.name} is an observer: observers command nothing but Abort and E-STOP"
-        if self.owner != client:
+        me, why = self._supervisor(client)
+        if me is not None and self.owner != client:
             return f"{me.name} does not hold control ({self.holder_text()} holds it): press Take control first"
-        return ""
+        return why
 
     # -- goals, previews, approval ---------------------------------------------------
     def release_goal(self, client: str, xy) -> schema.Goal | str:
@@ -399,19 +400,25 @@ class Supervisor:
     def replan(self, client: str) -> schema.Goal | str:
         """The current goal again, as a new goal, planned from where the robot is now (after an abort, a hold, a reset)."""
         with self.lock:
-            if self.goal is None:
-                return "no target yet: drag the target and release it"
-            if self.live is not None and self.live.mode in schema.LATCHED:
-                return f"the bridge is {self.live.mode}: reset it first, then replan"
-            return self.release_goal(client, self.goal)
+            ok, why = self.replan_check(client)
+            return self.release_goal(client, self.goal) if ok else why
 
     def replan_check(self, client: str) -> tuple[bool, str]:
+        """Whether this browser may replan now (Replan's button is enabled by it), or why not."""
         with self.lock:
             refused = self._may_not_command(client)
-            if refused or self.goal is None or self.planning:
-                return False, refused or "nothing to replan"
-            if self.live is None or self.live.mode in MOVING or self.live.mode in schema.LATCHED:
-                return False, "the bridge is not holding or idle"
+            if refused:
+                return False, refused
+            if self.goal is None:
+                return False, "no target yet: drag the target and release it"
+            if self.planning:
+                return False, "the target is being planned: wait for its preview"
+            if self.live is None:
+                return False, "no state from the bridge yet"
+            if self.live.mode in schema.LATCHED:
+                return False, f"the bridge is {self.live.mode}: reset it first, then replan"
+            if self.live.mode in MOVING:
+                return False, "a plan is executing: wait for it, or abort it, before replanning"
             return True, "replan"
 
     def on_plan(self, plan: schema.Plan, digest: str = "") -> bool:

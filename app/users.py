@@ -39,14 +39,13 @@ The secrets, and why they are kept as they are:
 from __future__ import annotations
 
 import enum
-import fcntl
 import hashlib
 import hmac
 import os
 import secrets
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote, urlsplit
@@ -54,6 +53,7 @@ from urllib.parse import quote, urlsplit
 import msgspec
 
 from app.errors import LoginError, UserError
+from wire.home import locked, write_private
 from wire.schema import MAX_NAME  # a user name travels as `who`
 
 #: the files in $GLOVEBOX_HOME
@@ -301,40 +301,21 @@ class Users:
     @contextmanager
     def _change(self) -> Iterator[_File]:
         """The file, read under the lock, to change; written back when the block ends without an error."""
-        try:
-            fd = os.open(self.home / LOCK, os.O_RDWR | os.O_CREAT, 0o600)
-        except OSError as exc:
-            raise UserError(f"{self.home / LOCK}: {exc.strerror}; set $GLOVEBOX_HOME to a directory you own") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)  # released by the close
+        with ExitStack() as held:
+            try:
+                held.enter_context(locked(self.home / LOCK))
+            except OSError as exc:
+                raise UserError(f"{self.home / LOCK}: {exc.strerror}; set $GLOVEBOX_HOME to a directory you own") from None
             try:
                 f = self._parse(self.path.read_bytes())
             except FileNotFoundError:
                 f = _File()
             yield f
             self._prune(f)
-            self._write(msgspec.json.encode(f))
-        finally:
-            os.close(fd)
-
-    def _write(self, data: bytes) -> None:
-        tmp = self.home / f".{FILE}.{os.getpid()}.{secrets.token_hex(4)}"
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)  # 0600 from its first byte
             try:
-                os.write(fd, data)
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-            os.replace(tmp, self.path)
-            dfd = os.open(self.home, os.O_RDONLY)
-            try:
-                os.fsync(dfd)  # the rename itself survives a crash
-            finally:
-                os.close(dfd)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            raise UserError(f"cannot write {self.path}: {exc.strerror}") from None
+                write_private(self.path, msgspec.json.encode(f))
+            except OSError as exc:
+                raise UserError(f"cannot write {self.path}: {exc.strerror}") from None
 
 
 def login_url(base_url: str, token: str) -> str:

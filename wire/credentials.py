@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 from wire import pki
+from wire.home import write_private
 from wire.session import Endpoints, inline, settings
 
 
@@ -27,10 +28,10 @@ def write(ep: Endpoints, export: Path | None = None) -> Path:
     pki.ensure(ep.home, ep.router_names)
     if export is None:
         target = pki.directory(ep.home) / f"{ep.role}.json5"
-        return pki.write_private(target, _json5(ep.role, settings(ep)))
+        return write_private(target, _json5(ep.role, settings(ep)).encode())
     out = pki.export(ep.role, export, ep.home)
     cfg = inline(settings(dataclasses.replace(ep, home=export)))
-    return pki.write_private(out / f"{ep.role}.json5", _json5(ep.role, cfg))
+    return write_private(out / f"{ep.role}.json5", _json5(ep.role, cfg).encode())
 
 
 def _json5(role: str, cfg: dict) -> str:

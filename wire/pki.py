@@ -24,11 +24,8 @@ no ca.key: it holds what `export` wrote for its roles, and `credential` uses tha
 from __future__ import annotations
 
 import datetime as dt
-import fcntl
 import ipaddress
-import os
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +35,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from wire.errors import WireError
-from wire.home import home
+from wire.home import home, locked, private_dir, write_private
 
 #: the router's role: the bridge's session is the router
 ROUTER_ROLE = "bridge"
@@ -102,8 +99,7 @@ def ensure(base: Path | None = None, router_names: Iterable[str] = ()) -> Path:
     to call from several processes at once: one makes, the others wait for it.
     """
     d = directory(base)
-    _private_dir(d)
-    with _locked(d):
+    with locked(private_dir(d) / ".lock"):  # processes started together make one CA, not three
         if not (d / "ca.key").exists():
             if (d / "ca.pem").exists():
                 return d  # credentials exported here: this machine issues nothing
@@ -133,17 +129,17 @@ def export(role: str, out: Path, base: Path | None = None) -> Path:
     """
     c = credential(role, base)
     d = directory(out)
-    _private_dir(out)
-    _private_dir(d)
+    private_dir(out)
+    private_dir(d)
     for src in (c.ca, c.cert, c.key):
-        _write_private(d / src.name, src.read_bytes())
+        write_private(d / src.name, src.read_bytes())
     return d
 
 
 def rotate(base: Path | None = None, router_names: Iterable[str] = ()) -> Path:
     """A new CA and every role's certificate again: the only revocation Zenoh 1.10 has."""
     d = directory(base)
-    with _locked(d):
+    with locked(private_dir(d) / ".lock"):  # processes started together make one CA, not three
         for p in d.glob("*.pem"):
             p.unlink()
         for p in d.glob("*.key"):
@@ -192,8 +188,8 @@ def _make_ca(d: Path) -> None:
         .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
         .sign(key, hashes.SHA256())
     )
-    _write_private(d / "ca.key", _key_pem(key))
-    _write_private(d / "ca.pem", cert.public_bytes(serialization.Encoding.PEM))
+    write_private(d / "ca.key", _key_pem(key))
+    write_private(d / "ca.pem", cert.public_bytes(serialization.Encoding.PEM))
 
 
 def _issue(d: Path, role: str, names: Iterable[str]) -> None:
@@ -222,8 +218,8 @@ def _issue(d: Path, role: str, names: Iterable[str]) -> None:
     if server:
         builder = builder.add_extension(x509.SubjectAlternativeName([_san(n) for n in names]), critical=False)
     cert = builder.sign(ca_key, hashes.SHA256())
-    _write_private(d / f"{role}.key", _key_pem(key))
-    _write_private(d / f"{role}.pem", cert.public_bytes(serialization.Encoding.PEM))
+    write_private(d / f"{role}.key", _key_pem(key))
+    write_private(d / f"{role}.pem", cert.public_bytes(serialization.Encoding.PEM))
 
 
 def _name(cn: str) -> x509.Name:
@@ -253,40 +249,3 @@ def _san(name: str) -> x509.GeneralName:
 
 def _key_pem(key: ec.EllipticCurvePrivateKey) -> bytes:
     return key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
-
-
-# -- files only this user reads ---------------------------------------------------------------
-def _private_dir(d: Path) -> None:
-    d.mkdir(mode=0o700, parents=True, exist_ok=True)
-    os.chmod(d, 0o700)
-
-
-def _write_private(path: Path, data: bytes) -> None:
-    """Written 0600 from its first byte, then renamed into place: never readable by others, never half-written."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    try:
-        os.write(fd, data)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-
-
-def write_private(path: Path, text: str) -> Path:
-    """A text file only this user may read (a config holding key paths or keys)."""
-    _write_private(path, text.encode())
-    return path
-
-
-@contextmanager
-def _locked(d: Path) -> Iterator[None]:
-    """An exclusive lock on the PKI directory: processes started together make one CA, not three."""
-    _private_dir(d)
-    fd = os.open(d / ".lock", os.O_WRONLY | os.O_CREAT, 0o600)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
-    finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
