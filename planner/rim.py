@@ -46,6 +46,8 @@ NU_MIN = 0.2
 #: angles (rad) sampled before Newton's method finds the rim point nearest the axis
 SAMPLES = 64
 NEWTON = 12
+_SAMPLED = np.linspace(-np.pi, np.pi, SAMPLES, endpoint=False)
+_SAMPLED_COS, _SAMPLED_SIN = np.cos(_SAMPLED), np.sin(_SAMPLED)  # once: a third of `nearest`'s time was making them
 
 
 @dataclass(frozen=True)
@@ -166,9 +168,8 @@ def geometry(c: RimCandidate, R, p, psi=None) -> RimGeometry:
         R, p, psi = as_casadi(R), as_casadi(p), as_casadi(psi)
         dot, sqrt, cos, sin = ca.dot, ca.sqrt, ca.cos, ca.sin
         a_l, b_l, center, n, e1, e2 = (ca.DM(v) for v in (*c.segment_local, c.center, c.wall_normal, c.e1, c.e2))
-    a, b = p + R @ a_l, p + R @ b_l
+    a, b, u = _axis(c, R, p, a_l, b_l)
     length = c.length
-    u = (b - a) / length
     if psi is None:
         psi = nearest(a, u, c)
     nu = dot(n, u)
@@ -200,6 +201,18 @@ def geometry(c: RimCandidate, R, p, psi=None) -> RimGeometry:
     )
 
 
+def _axis(c: RimCandidate, R, p, a_l, b_l):
+    """The forearm's axis ends a, b and its unit direction u, for the joint frame (R, p)."""
+    a, b = p + R @ a_l, p + R @ b_l
+    return a, b, (b - a) / c.length
+
+
+def nearest_at(c: RimCandidate, R: np.ndarray, p: np.ndarray) -> float:
+    """rad: `nearest` for the forearm whose joint frame is (R, p), numpy (what `Checker.held` passes its compiled geometry)."""
+    a, _, u = _axis(c, R, p, *c.segment_local)
+    return nearest(a, u, c)
+
+
 def nearest(a: np.ndarray, u: np.ndarray, c: RimCandidate) -> float:
     """rad: the rim angle ψ whose point is nearest the axis line a + s u.
 
@@ -215,10 +228,9 @@ def nearest(a: np.ndarray, u: np.ndarray, c: RimCandidate) -> float:
     R = c.port_radius
     a1, a2 = float(w0 @ c.e1), float(w0 @ c.e2)
     b1, b2, uw = float(u @ c.e1), float(u @ c.e2), float(u @ w0)
-    ang = np.linspace(-np.pi, np.pi, SAMPLES, endpoint=False)
-    cs, sn = np.cos(ang), np.sin(ang)
+    cs, sn = _SAMPLED_COS, _SAMPLED_SIN
     d2 = 2 * R * (a1 * cs + a2 * sn) - (uw + R * (b1 * cs + b2 * sn)) ** 2
-    psi = float(ang[int(np.argmin(d2))])
+    psi = float(_SAMPLED[int(np.argmin(d2))])
     for _ in range(NEWTON):
         cs, sn = math.cos(psi), math.sin(psi)
         m = uw + R * (b1 * cs + b2 * sn)  # u·w

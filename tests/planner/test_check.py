@@ -67,3 +67,19 @@ def test_between_finds_a_force_planned_before_its_link_touches(valkyrie, leaning
     bridged = valkyrie.bridged(plan)
     assert bridged.feasible and len(bridged.waypoints) > len(plan.waypoints)
     assert between(valkyrie.checker, *bridged.points, scene.safe_radius) is None
+
+
+def test_held_along_a_stream_is_held_at_each_of_its_points(valkyrie, leaning):
+    """One batch over the stream into the lean, as `between` checks it, against one call per point:
+    the same ZMPs and the same lost supports, loaded rims and unloaded ones alike."""
+    plan, k = leaning
+    path, gamma = plan.points
+    phases = np.linspace(k - 1, k + 1, 23)
+    qs = np.array([(1 - p % 1) * path[int(p)] + (p % 1) * path[min(int(p) + 1, len(path) - 1)] for p in phases])
+    gs = np.array([(1 - p % 1) * gamma[int(p)] + (p % 1) * gamma[min(int(p) + 1, len(gamma) - 1)] for p in phases])
+    zmps, lost = valkyrie.checker.held_along(qs, gs)
+    assert lost.any() and not lost.all()  # the stream both loses and keeps its supports
+    for q, g, zmp, gone in zip(qs, gs, zmps, lost):
+        one, one_lost = valkyrie.checker.held(q, g)
+        np.testing.assert_allclose(zmp, one, atol=1e-12)
+        np.testing.assert_array_equal(gone, one_lost)
