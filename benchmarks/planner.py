@@ -22,7 +22,8 @@ Each solves the same waypoint NLP (Eq. 6) and the same terminal NLP (the settle)
 3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and
    without, and with the map but the stream between waypoints unchecked (`Planner.bridged`
    off, as before issue 14), interleaved (for Valkyrie also the goal at its own path's end,
-   which it can nearly reach).
+   which it can nearly reach). The check's own cost is timed inside the plans with the map:
+   the difference of two plans' times is mostly the solver's run-to-run spread.
 4. The reach map from the start, `--maps` times: its build time (measured first: the
    last one is the map the wide goals use).
 Writes the tables to BENCHMARKS.md, a section per scene.
@@ -187,14 +188,31 @@ def main() -> None:
     far = scene.object_start + [0.0, 0.40]
     own = scene.object_start + scene.path_displacement  # the scene's own path's end
     timed = {"40 cm": far} if np.allclose(own, far) else {"40 cm": far, "the scene's path end": own}
-    timing = {k: ([], [], []) for k in timed}
+    timing = {k: ([], [], [], []) for k in timed}
     last = {}
+    checking = []  # ms inside Planner.bridged (the stream check and its bridges), per call
+    bridged = sqp.bridged
+
+    def timed_bridged(plan, truncate=True):
+        t0 = time.perf_counter()
+        try:
+            return bridged(plan, truncate)
+        finally:
+            checking.append((time.perf_counter() - t0) * 1e3)
+
     for _ in range(args.timing):  # interleaved: with the map, as the GUI plans; without; with, its stream unchecked
         for name, goal in timed.items():
             for rmap, out in zip((m, None), timing[name]):
-                t0 = time.perf_counter()
-                last[name] = sqp.plan_goal(goal, reach=rmap)
-                out.append((time.perf_counter() - t0) * 1e3)
+                checking.clear()
+                sqp.bridged = timed_bridged
+                try:
+                    t0 = time.perf_counter()
+                    last[name] = sqp.plan_goal(goal, reach=rmap)
+                    out.append((time.perf_counter() - t0) * 1e3)
+                finally:
+                    del sqp.bridged
+                if rmap is not None:
+                    timing[name][3].append(sum(checking))
             sqp.bridged = lambda plan, truncate=True: plan  # the planner before its stream was checked (issue 14)
             try:
                 t0 = time.perf_counter()
@@ -269,13 +287,15 @@ def main() -> None:
     counts = m.counts()
     lines.append("")
     for name, goal in timed.items():
-        with_map, bare, unchecked = timing[name]
+        with_map, bare, unchecked, check = timing[name]
         plan = last[name]
+        share = np.median(np.array(check) / np.array(with_map))
         lines.append(
             f"{name[0].upper() + name[1:]} goal ({goal[0]:.2f}, {goal[1]:.2f}), settle included, x {args.timing}: median "
             f"{np.median(with_map):.1f} ms (p90 {np.percentile(with_map, 90):.1f}) with the reach map, "
             f"{np.median(bare):.1f} ms without, {np.median(unchecked):.1f} ms with the map and its stream between "
-            f"waypoints unchecked (the check: {np.median(with_map) / np.median(unchecked):.2f}x); "
+            f"waypoints unchecked; the stream check and its bridges themselves (`Planner.bridged`, timed inside the "
+            f"plans with the map): median {np.median(check):.1f} ms, {100 * share:.0f}% of the plan; "
             f"it ends {1e3 * plan.final_error:.1f} mm from the goal "
             f"({'reached' if plan.reached else 'short: ' + plan.shortfall})."
         )
