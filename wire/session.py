@@ -240,12 +240,19 @@ def _router_names(ep: Endpoints) -> tuple[str, ...]:
     return (*hosts, *ep.router_names)
 
 
+#: the insecure-bus warnings this process has printed
+_warned: set[str] = set()
+
+
 def open_session(ep: Endpoints) -> zenoh.Session:
     """Open a session; the caller closes it (use it as a context manager)."""
     for endpoint in ep.listen:
         check_free(endpoint)
     if not ep.secure and ep.config_file is None:
-        print(INSECURE_WARNING.format(where=", ".join(ep.listen or ep.connect)), file=sys.stderr, flush=True)
+        warning = INSECURE_WARNING.format(where=", ".join(ep.listen or ep.connect))
+        if warning not in _warned:  # once a process: a client retrying its connection said it 236 times
+            _warned.add(warning)
+            print(warning, file=sys.stderr, flush=True)
     cfg = config(ep)
     if ep.secure and ep.config_file is None:
         days = pki.credential(ep.role, ep.home).days_left()
