@@ -112,9 +112,14 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
                 confirm.click()
             executing.wait_for(timeout=10_000)
             (n0, f0), t0 = page.evaluate("[window.__live.length, window.__frames]"), time.monotonic()
+            s0 = stack.state
             time.sleep(3.0)
             n1, f1 = page.evaluate("[window.__live.length, window.__frames]")
             t1 = time.monotonic()
+            s1 = stack.state  # the rates are of a moving robot only if the bridge executed throughout
+            motion = f"{s0.mode} {s0.phase:.2f} → {s1.mode} {s1.phase:.2f}" + (f" ({s1.fault})" if s1.fault else "")
+            refused = {k: v - s0.refusals.get(k, 0) for k, v in s1.refusals.items() if v > s0.refusals.get(k, 0)}
+            motion += f", commands refused: {refused}" if refused else ""
             live, fps = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
             ws_hz = sum(t0 <= t <= t1 for t in frames) / (t1 - t0)
             browser.close()
@@ -128,6 +133,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
         "live_hz": live,
         "ws_hz": ws_hz,
         "fps": fps,
+        "motion": motion,
         "parts": np.median(np.array(parts), axis=0),
     }
 
@@ -148,8 +154,9 @@ def main() -> None:
         "",
         "| scene | planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
-        "| live status batches on the wire (1/s) | status text updates in the page (1/s) | browser frames (1/s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| live status batches on the wire (1/s) | status text updates in the page (1/s) | browser frames (1/s) "
+        "| the bridge over those 3 s (mode, phase) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
@@ -161,7 +168,8 @@ def main() -> None:
             page,
             *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c)),
         ]
-        lines.append("| " + " | ".join([*cells, f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}"]) + " |")
+        rates = [f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}", r["motion"]]
+        lines.append("| " + " | ".join([*cells, *rates]) + " |")
     ours, half, ipopt, valkyrie = rows
     sqp = np.median(ours["latency"])
     v_sqp = np.median(valkyrie["latency"])
