@@ -20,6 +20,8 @@ from glovebox.harness import chromium as find_chromium
 from wire import schema
 
 ARTIFACTS = Path(os.environ.get("GLOVEBOX_ARTIFACTS", REPO / "out" / "test-artifacts"))
+#: rad (norm over the joints) the arms move before the abort: the replan must start elsewhere than the aborted plan
+MOVED = 0.05
 
 
 def chromium() -> str:
@@ -129,9 +131,15 @@ def _flow(page, stack: Stack, world) -> None:
     assert states[-1].mode == "IDLE"  # not before the confirmation
     confirm.click()
 
-    # 8. Abort mid-motion: the bridge holds, latched. Clicked as soon as the wire says EXECUTING, not
-    # after the page does too: a loaded CI runner's page can lag the short plan's few seconds of motion
-    wait_for(lambda: states[-1].mode == "EXECUTING", 10, "the execution on the wire")
+    # 8. Abort mid-motion: the bridge holds, latched. Clicked once the wire shows the arms MOVED rad from
+    # the plan's start (so that step 9's replan starts elsewhere), not when the page shows EXECUTING:
+    # a loaded runner's page lags by seconds, and its abort has come after the motion's end
+    start_q = schema.unpack(short.start_q, robot.nq)
+    wait_for(
+        lambda: states[-1].mode == "EXECUTING" and np.linalg.norm(schema.unpack(states[-1].q, robot.nq) - start_q) > MOVED,
+        10,
+        f"the arms {MOVED} rad into the motion, on the wire",
+    )
     k, clicked = len(states) - 1, time.monotonic()
     page.get_by_role("button", name="Abort").click()
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
@@ -158,7 +166,7 @@ def _flow(page, stack: Stack, world) -> None:
     np.testing.assert_allclose(schema.unpack(again.goal, 2), schema.unpack(short.goal, 2))
     assert again.goal_id > short.goal_id
     np.testing.assert_allclose(schema.unpack(again.start_q, robot.nq), held, atol=5e-3)  # from the measured configuration
-    assert np.linalg.norm(schema.unpack(again.start_q, robot.nq) - schema.unpack(short.start_q, robot.nq)) > 0.05
+    assert np.linalg.norm(schema.unpack(again.start_q, robot.nq) - start_q) > MOVED  # not the aborted plan's start
     page.screenshot(path=ARTIFACTS / "7-replanned.png")
 
 
