@@ -210,7 +210,8 @@ class Checker:
         """`held` at each row of qs (S × n) with the forces of gammas (S × k): ZMPs (S × 2) m, lost (S × k).
 
         One call of the compiled function for all S: Pinocchio's kinematics per row, the
-        contact geometry and Eqs. 1-2 in casadi, at a fifth of the cost of one call per row.
+        contact geometry and Eqs. 1-2 in casadi (a 40 cm path: 6x cheaper than a call per row on the
+        paper's edges, 1.8x on Valkyrie's rims, whose ψ search stays in Python).
         """
         model, data, columns = self.robot.model, self.data, []
         for q, gamma in zip(qs, gammas):
@@ -381,7 +382,7 @@ def between(
     phases = [i + s for i in range(first, len(path) - 1) for s in np.arange(1, samples + 1) / (samples + 1)]
     if not phases:
         return None
-    # all at once: a feasible plan is checked to its end anyway, and one batch is ~5x cheaper
+    # all at once: a feasible plan is checked to its end anyway, and one batch costs less than a call per point
     zmps, lost = checker.held_along(
         np.array([interpolate(path, ph) for ph in phases]), np.array([interpolate(gamma, ph) for ph in phases])
     )
