@@ -20,7 +20,12 @@ itself (bridge.verify) and to its own monotonic clock:
   future", and the watchdog holds);
 - q_des stays on the path at its phase, within the joint limits, at no more than
   the URDF's joint velocities between accepted commands;
-- tau_ff is the verified Eq. 10 torque at its phase, within tau_relative + tau_absolute.
+- tau_ff is the verified Eq. 10 torque at its phase, within tau_relative + tau_absolute;
+- what q_des and tau_ff (clamped to the efforts) would do keeps the ZMP inside r_s, by the
+  bridge's model (bridge.verify.Predictor): the tolerances above are filters, not physics.
+  Within them a command can still unload a rim (0.9 τ − 1 N·m does, and so does 0.015 rad
+  on the paper's left shoulder, which lifts its forearm off): the ZMP would leave the
+  circle and the bridge fault, so such a command never reaches the robot.
 """
 
 from __future__ import annotations
@@ -29,12 +34,14 @@ import collections
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge.verify import VerifiedPlan
+from bridge.verify import ZMP_TOL, Prediction, Predictor, VerifiedPlan
 from planner.trajectory import interpolate
+from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
 
 
@@ -71,6 +78,19 @@ class Limits:
     velocity: np.ndarray  # (n,) rad/s
     safe_radius: float  # m
     rules: Rules = Rules()
+
+    @classmethod
+    def of(cls, world: World, rules: Rules = Rules()) -> Limits:
+        """The world's robot's bounds (its URDF's) and its scene's r_s."""
+        robot = world.robot
+        return cls(
+            q_min=robot.q_min,
+            q_max=robot.q_max,
+            effort=robot.effort_limit,
+            velocity=np.array(robot.model.velocityLimit),
+            safe_radius=world.scene.safe_radius,
+            rules=rules,
+        )
 
     @property
     def watchdog_ns(self) -> int:
@@ -118,8 +138,17 @@ PHASE_TOL = 1e-9
 
 
 class Guard:
-    def __init__(self, limits: Limits, joint_names: list[str], contacts: int = 0):
+    """`predict(q_des, γ̂)` is what a command would do to the ZMP (bridge.verify.Predictor): the guard's one piece of physics."""
+
+    def __init__(
+        self,
+        limits: Limits,
+        joint_names: list[str],
+        predict: Callable[[np.ndarray, np.ndarray], Prediction],
+        contacts: int = 0,
+    ):
         self.limits = limits
+        self.predict = predict
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
         self._q_lo, self._q_hi = limits.q_min - 1e-9, limits.q_max + 1e-9  # rad: the limits, with rounding's slack
@@ -138,6 +167,11 @@ class Guard:
         self.last_reject = ""
         self.refusals: collections.Counter[str] = collections.Counter()
         self.clamped: list[str] = []
+
+    @classmethod
+    def of(cls, world: World, rules: Rules = Rules()) -> Guard:
+        """The guard of the world's robot, predicting with its own model (bridge.verify.Predictor)."""
+        return cls(Limits.of(world, rules), world.robot.joint_names, Predictor(world), contacts=len(world.candidates))
 
     @property
     def mode(self) -> Mode:
@@ -279,7 +313,8 @@ class Guard:
                     "velocity",
                     f"cmd seq {seq}: {self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s",
                 )
-            ref = plan.tau_at(phase)
+            at = plan.at(phase)
+            ref = at.tau
             off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
             if (off > 0).any():
                 j = int(np.argmax(off))
@@ -290,11 +325,14 @@ class Guard:
                 )
             over = np.abs(tau_ff) > lim.effort
             tau = np.clip(tau_ff, -lim.effort, lim.effort) if over.any() else tau_ff
+            seen = self.predict(q_des, at.pushed(tau))
+            if not seen.zmp <= lim.safe_radius + ZMP_TOL:  # NaN refused too
+                return self._reject("zmp", f"cmd seq {seq}: {seen.words(lim.safe_radius)}")
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(over)] if over.any() else []
             st.offset_ns = min(st.offset_ns, offset)
             st.start_ns = start_ns  # the first command's: a stream that runs fast drifts ahead of it, and is refused
             st.last_seq, st.last_phase, st.last_q, st.last_ns = seq, phase, q_des, now_ns
-            self.phase, self.support = phase, plan.support_at(phase)
+            self.phase, self.support = phase, at.support
             self.accepted += 1
             self.mode = Mode.EXECUTING
             if final and phase >= plan.last - 1e-9:

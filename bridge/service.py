@@ -25,7 +25,7 @@ import zenoh
 from bridge.backend import Backend, Measurement
 from bridge.config import BridgeConfig
 from bridge.errors import BridgeError
-from bridge.safety import Guard, Limits
+from bridge.safety import Guard
 from bridge.sim import SimRobot
 from bridge.verify import PlanRefused, VerifiedPlan, Verifier
 from planner.controller import Controller
@@ -85,20 +85,11 @@ class Bridge:
         if cfg.backend not in BACKENDS:
             raise BridgeError(f"backend {cfg.backend!r} is not one of {sorted(BACKENDS)}")
         self.backend: Backend = BACKENDS[cfg.backend](world, cfg)
-        robot = world.robot
-        limits = Limits(
-            q_min=robot.q_min,
-            q_max=robot.q_max,
-            effort=robot.effort_limit,
-            velocity=np.array(robot.model.velocityLimit),
-            safe_radius=self.scene.safe_radius,
-            rules=cfg.rules,
-        )
-        self.guard = Guard(limits, robot.joint_names, contacts=len(world.candidates))
+        self.guard = Guard.of(world, cfg.rules)
         self.verifier = Verifier(world)
         self.verified: collections.OrderedDict[str, VerifiedPlan | PlanRefused] = collections.OrderedDict()
         self.plans: dict[str, schema.Plan] = {}  # the latest plan seen, by digest
-        self.hold_controller = Controller(robot, self.scene, list(world.candidates))
+        self.hold_controller = Controller(self.robot, self.scene, list(world.candidates))
         self.robot_lock = threading.Lock()
         self.state_seq = 0
         self.log = Log("bridge")

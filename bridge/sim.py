@@ -127,9 +127,9 @@ class SimRobot:
 
     def _read(self, unit, subset: list[int], pushed: np.ndarray, tau_h: np.ndarray) -> tuple[np.ndarray, float]:
         """γ ≥ 0 of the supports in `subset` that best explain τ by Eq. 10, and the residual (N·m)."""
-        N_S = torque.support_nullspace([unit[k].jacobian for k in subset], self.robot.nq)
-        # column k: the joint torque of a unit push of link k on its edge or rim, J_kᵀ (−f_k)
-        A = np.column_stack([unit[k].jacobian.T @ (-unit[k].force) for k in subset])
+        J = [unit[k].jacobian for k in subset]
+        N_S = torque.support_nullspace(J, self.robot.nq)
+        A = torque.push_matrix(J, [unit[k].force for k in subset], self.robot.nq)  # unit: built at γ = 1
         return nnls(A, pushed - N_S @ tau_h)
 
     def measure(self) -> Measurement:

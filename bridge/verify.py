@@ -24,10 +24,12 @@ path, which every command's tau_ff must match, and the support to hold with.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from planner.balance import Balance
 from planner.check import Checker, between
 from planner.contact import ACTIVE_FORCE
 from planner.controller import Controller
@@ -62,6 +64,25 @@ class PlanRefused(Exception):
         self.rule = rule
 
 
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """The verified plan at one phase (VerifiedPlan.at).
+
+    Attributes:
+        tau: (n,) N·m, Eq. 10 by the bridge's model.
+        reading: (k, n) N per N·m, G: Eq. 10 read backwards.
+        support: (k,) N, the plan's γ.
+    """
+
+    tau: np.ndarray
+    reading: np.ndarray
+    support: np.ndarray
+
+    def pushed(self, tau: np.ndarray) -> np.ndarray:
+        """(k,) N: the support a torque τ pushes, γ̂ = max(γ + G (τ − τ_ref), 0): the plan's own for its own torque."""
+        return np.maximum(self.support + self.reading @ (tau - self.tau), 0.0)
+
+
 @dataclass(frozen=True)
 class VerifiedPlan:
     """A plan as the bridge derived it, ready to be approved.
@@ -74,6 +95,9 @@ class VerifiedPlan:
         durations: (P − 1,) s, each segment's time (planner.trajectory.segment_times).
         tau_phase: (S,) the phases at which tau_ref is sampled, 0 … P − 1.
         tau_ref: (S, n) N·m, Eq. 10 by the bridge's own model along the path.
+        reading: (S, k, n) N per N·m, Eq. 10 read backwards at the same phases
+            (planner.controller.Controller.with_reading): how much more each planned support
+            a torque δτ off tau_ref pushes, δγ = G δτ.
         peak_velocity: rad/s, the fastest joint speed along the path.
         max_zmp: m, the ZMP's largest distance from the centre at the path's points.
     """
@@ -86,6 +110,7 @@ class VerifiedPlan:
     durations: np.ndarray
     tau_phase: np.ndarray
     tau_ref: np.ndarray
+    reading: np.ndarray
     peak_velocity: float
     max_zmp: float
 
@@ -96,9 +121,14 @@ class VerifiedPlan:
 
     def tau_at(self, phase: float) -> np.ndarray:
         """The reference torque at a phase: linear between the samples."""
+        return self.at(phase).tau
+
+    def at(self, phase: float) -> Reference:
+        """The plan at a phase: its torque and reading linear between their samples, its support between the path's points."""
         i = int(np.clip(np.searchsorted(self.tau_phase, phase, side="right") - 1, 0, len(self.tau_phase) - 2))
         s = (phase - self.tau_phase[i]) / (self.tau_phase[i + 1] - self.tau_phase[i])
-        return (1.0 - s) * self.tau_ref[i] + s * self.tau_ref[i + 1]
+        tau = (1.0 - s) * self.tau_ref[i] + s * self.tau_ref[i + 1]
+        return Reference(tau, (1.0 - s) * self.reading[i] + s * self.reading[i + 1], self.support_at(phase))
 
     def phase_of(self, seq: int) -> float:
         """The phase of command seq: where the stream is seq / rate_hz s after its start, as the planner computes it."""
@@ -168,8 +198,11 @@ class Verifier:
         if gap is not None:  # each point holds, but the stream between two of them would fault the bridge
             raise PlanRefused("zmp-between", f"plan {msg.plan_id}: {gap.words(self.scene.safe_radius)}")
         phases = self._samples(gamma)
-        tau = np.array([self.controller(interpolate(path, p), interpolate(gamma, p)) for p in phases])
-        return VerifiedPlan(msg.plan_id, digest, msg.rate_hz, path, gamma, durations, phases, tau, float(speed.max()), max_zmp)
+        tau, reading = zip(*(self.controller.with_reading(interpolate(path, p), interpolate(gamma, p)) for p in phases))
+        return VerifiedPlan(
+            msg.plan_id, digest, msg.rate_hz, path, gamma, durations, phases, np.array(tau), np.array(reading),
+            float(speed.max()), max_zmp,
+        )  # fmt: skip
 
     @staticmethod
     def _samples(gamma: np.ndarray) -> np.ndarray:
@@ -219,3 +252,52 @@ class Verifier:
                 f"safe circle r_s = {scene.safe_radius}",
             )
         return zmp
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What one command would do to the robot, by the bridge's model.
+
+    Attributes:
+        gamma: (k,) N, the support the command's torque pushes (Reference.pushed).
+        lost: (k,) bool, where γ̂ is pushed onto a link that the command's q_des lifts
+            farther than CONTACT_TOLERANCE from its edge or rim: it carries nothing.
+        zmp: m, the ZMP's distance from the centre at q_des with γ̂ (Eqs. 1-4,
+            planner.check.Checker.held).
+        names: the candidates, for the words.
+    """
+
+    gamma: np.ndarray
+    lost: np.ndarray
+    zmp: float
+    names: tuple[str, ...]
+
+    def words(self, limit: float) -> str:
+        lifted = [n for n, gone in zip(self.names, self.lost) if gone]
+        pushed = ", ".join(f"{n} {g:.1f} N" for n, g in zip(self.names, self.gamma) if g > 0 and n not in lifted) or "none"
+        return (
+            f"would put the ZMP {self.zmp:.4f} m from the centre, outside the safe circle r_s = {limit}"
+            f" (supports pushed: {pushed}" + (f"; lifted off: {', '.join(lifted)}" if lifted else "") + ")"
+        )
+
+
+class Predictor:
+    """What a command would do to the ZMP, before the robot gets it (Guard.command, every command).
+
+    The plan's torque and support were derived when it was verified; a command's torque is
+    read against them (Reference.pushed), exact for the plan's own torque. The geometry is not
+    linearised: it is Eqs. 1-5 at the command's q_des (planner.balance), so a support that
+    q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
+    both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and
+    0.9 τ − 1 N·m unloads both rims; each puts the ZMP up to 40 mm outside r_s.
+    """
+
+    def __init__(self, world: World):
+        self.balance = Balance(world.robot, world.scene, list(world.candidates))
+        self.centre = world.scene.zmp_desired
+        self.names = tuple(c.name for c in world.candidates)
+
+    def __call__(self, q: np.ndarray, gamma: np.ndarray) -> Prediction:
+        """At q_des, with the support γ̂ that the command's torque pushes (Reference.pushed)."""
+        zmp, lost = self.balance(q, gamma)
+        return Prediction(gamma, lost, math.hypot(*(zmp - self.centre)), self.names)

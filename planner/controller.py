@@ -89,10 +89,30 @@ class Controller:
         self.data = robot.model.createData()
 
     def __call__(self, q: np.ndarray, gamma: np.ndarray) -> np.ndarray:
+        return self._eq10(q, gamma)[0]
+
+    def with_reading(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(τ, G): Eq. 10's τ at (q, γ), and Eq. 10 read backwards there.
+
+        G (k × n, N per N·m) is the change of the loaded supports' γ that a change δτ of
+        the torque pushes them with at this q, δγ_S = A⁺ δτ (torque.push_matrix), with
+        zero rows for the supports γ does not load: exact for τ itself, since
+        τ − τ_g − N_S τ_h = τ_S = A γ_S.
+        """
+        tau, sup = self._eq10(q, gamma)
+        G = np.zeros((len(sup), self.robot.nq))
+        loaded = [k for k, g in enumerate(gamma) if g > ACTIVE_FORCE]
+        if loaded:
+            A = torque.push_matrix([sup[k].jacobian for k in loaded], [sup[k].geometry.force(1.0) for k in loaded], self.robot.nq)
+            G[loaded] = np.linalg.pinv(A, rcond=1e-10)
+        return tau, G
+
+    def _eq10(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, list[Support]]:
         model, data = self.robot.model, self.data
         pin.framesForwardKinematics(model, data, q)
         pin.computeJointJacobians(model, data, q)
         hands = hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(hands, (hands[0] + hands[1]) / 2, self.scene.object_wrench)
         sup = supports(self.robot, data, self.candidates, gamma)
-        return eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c, q)[0]
+        tau = eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c, q)[0]
+        return tau, sup

@@ -246,6 +246,38 @@ def nearest(a: np.ndarray, u: np.ndarray, c: RimCandidate) -> float:
     return math.atan2(math.sin(psi), math.cos(psi))
 
 
+def nearest_expr(c: RimCandidate, R: ca.SX, p: ca.SX) -> ca.SX:
+    """`nearest_at` as a casadi expression of the joint frame (R, p), for the compiled checks (planner.balance).
+
+    The same steps: the best of SAMPLES angles (a chain of comparisons, where `nearest`
+    takes an argmin), then all NEWTON steps (converged ones move ψ by nothing: no early
+    exit). tests/planner/test_rim.py holds the two to each other.
+    """
+    a, _, u = _axis(c, R, p, *(ca.DM(v) for v in c.segment_local))
+    w0 = ca.DM(c.center) - a
+    R = c.port_radius
+    e1, e2 = ca.DM(c.e1), ca.DM(c.e2)
+    a1, a2, b1, b2, uw = ca.dot(w0, e1), ca.dot(w0, e2), ca.dot(u, e1), ca.dot(u, e2), ca.dot(u, w0)
+    best, psi = None, None
+    for angle, cs, sn in zip(_SAMPLED, _SAMPLED_COS, _SAMPLED_SIN):
+        d2 = 2 * R * (a1 * cs + a2 * sn) - (uw + R * (b1 * cs + b2 * sn)) ** 2
+        if best is None:
+            best, psi = d2, ca.SX(float(angle))
+        else:  # strictly less: the first of equal samples, as np.argmin's
+            psi = ca.if_else(d2 < best, float(angle), psi)
+            best = ca.fmin(best, d2)
+    for _ in range(NEWTON):
+        cs, sn = ca.cos(psi), ca.sin(psi)
+        m = uw + R * (b1 * cs + b2 * sn)
+        m1 = R * (b2 * cs - b1 * sn)
+        m2 = -R * (b1 * cs + b2 * sn)
+        g = 2 * R * (a2 * cs - a1 * sn) - 2 * m * m1
+        h = -2 * R * (a1 * cs + a2 * sn) - 2 * (m1 * m1 + m * m2)
+        step = ca.fmin(ca.fmax(ca.if_else(h > 0, g / h, g), -0.2), 0.2)
+        psi = psi - step
+    return ca.atan2(ca.sin(psi), ca.cos(psi))
+
+
 def candidates(robot, scene) -> list[RimCandidate]:
     """One rim candidate per arm: its support link (the forearm) against its port's rim."""
     normal = np.array([0.0, 1.0, 0.0])  # the wall is the plane y = wall_y; the glovebox is at +y

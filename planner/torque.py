@@ -27,6 +27,17 @@ def support_torque(support_jacobians: Sequence[np.ndarray], forces_on_robot: Seq
     return tau
 
 
+def push_matrix(support_jacobians: Sequence[np.ndarray], unit_forces_on_robot: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """Eq. 9 per unit force: A (n × |S|), column k = J_kᵀ(−f̂_k), so that τ_S = A γ_S.
+
+    f̂_k is support k's force on the robot at γ = 1 N (Eq. 8); Eq. 10 read backwards, the
+    supports a torque pushes are γ_S = A⁺ (τ − τ_g − N_S τ_h).
+    """
+    if len(support_jacobians) == 0:
+        return np.zeros((n, 0))
+    return np.column_stack([J.T @ (-np.asarray(f)) for J, f in zip(support_jacobians, unit_forces_on_robot)])
+
+
 def support_nullspace(support_jacobians: Sequence[np.ndarray], n: int) -> np.ndarray:
     """Eq. 11: N_S = I − J_Sᵀ (J_Sᵀ)⁺, with J_S the stacked translational Jacobians of the active supports."""
     if len(support_jacobians) == 0:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bridge.safety import Guard, Limits, Rules
-from bridge.verify import VerifiedPlan
+from bridge.verify import Prediction, VerifiedPlan
 from planner.trajectory import interpolate, segment_times, stream_length
 from wire.schema import Mode
 
@@ -25,7 +25,16 @@ TAU = 3.0
 def _plan(plan_id="p1", digest="d" * 64, tau=TAU) -> VerifiedPlan:
     durations = segment_times(PATH, 0.5)
     phases = np.linspace(0.0, 4.0, 17)
-    return VerifiedPlan(plan_id, digest, RATE, PATH, SUPPORT, durations, phases, np.full((17, N), tau), 0.05, 0.1)
+    reading = np.zeros((17, K, N))
+    return VerifiedPlan(plan_id, digest, RATE, PATH, SUPPORT, durations, phases, np.full((17, N), tau), reading, 0.05, 0.1)
+
+
+#: the synthetic plan has no robot: its ZMP is where this says (test_verify predicts a real one's)
+ZMP = {"m": 0.0}
+
+
+def _predict(q, gamma) -> Prediction:
+    return Prediction(gamma, np.zeros(K, bool), ZMP["m"], tuple(f"c{k}" for k in range(K)))
 
 
 def _guard(**rules) -> Guard:
@@ -37,7 +46,7 @@ def _guard(**rules) -> Guard:
         safe_radius=0.15,
         rules=Rules(**({"max_step": 0.03} | rules)),
     )
-    return Guard(lim, NAMES, contacts=K)
+    return Guard(lim, NAMES, _predict, contacts=K)
 
 
 def _armed(plan: VerifiedPlan | None = None, **rules) -> Guard:
@@ -130,6 +139,22 @@ def test_a_lie_in_a_command_is_refused_and_the_stream_goes_on(change, rule, word
     assert not d.accepted and words in d.reason and d.q is None
     assert g.stream.last_seq == 0 and g.rejected == 1 and g.refusals[rule] == 1
     assert _cmd(g, 2).accepted  # the genuine stream, unaffected
+
+
+def test_a_command_the_prediction_puts_outside_the_circle_is_refused_and_the_stream_goes_on():
+    """The rule, apart from the physics (test_verify predicts a real robot's): beyond r_s, or NaN, is refused."""
+    g = _armed()
+    assert _cmd(g, 0).accepted
+    try:
+        for seq, zmp in ((1, 0.1501), (2, float("nan"))):
+            ZMP["m"] = zmp
+            d = _cmd(g, seq)
+            assert not d.accepted and "outside the safe circle r_s = 0.15" in d.reason and d.q is None
+        ZMP["m"] = 0.15
+        assert _cmd(g, 3).accepted  # at r_s, where the bridge's fault is not yet
+    finally:
+        ZMP["m"] = 0.0
+    assert g.refusals["zmp"] == 2 and g.stream.last_seq == 3
 
 
 def test_a_forged_seq_cannot_lock_the_stream_out():

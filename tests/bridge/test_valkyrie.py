@@ -15,6 +15,7 @@ from planner.trajectory import interpolate, stream_length, stream_phase  # noqa:
 from planner.world import load_world  # noqa: E402
 from planner_service.config import PlannerConfig  # noqa: E402
 from planner_service.service import preview  # noqa: E402
+from tests.bridge.lies import assert_tipping_lies_refused, stream_with_lies  # noqa: E402
 from wire import schema  # noqa: E402
 
 
@@ -151,3 +152,13 @@ def test_a_plan_that_leans_only_at_its_waypoints_is_refused(valkyrie):
     with pytest.raises(PlanRefused, match="between points .* the ZMP is .* not there") as e:
         Verifier(valkyrie.world).verify(msg, "d")
     assert e.value.rule == "zmp-between"
+
+
+def test_a_command_within_the_tolerances_that_would_tip_valkyrie_is_refused(valkyrie):
+    """22.5 cm forward, leaning on both rims up to 450 N: 0.015 rad on the left shoulder lifts a
+    forearm off its rim and puts the ZMP 0.26 m from the centre (r_s = 0.07), within every tolerance."""
+    plan = valkyrie.plan_goal(valkyrie.scene.object_start + np.array([0.0, 0.225]))
+    msg = preview("v3", 3, plan, np.zeros(len(valkyrie.candidates)), valkyrie, PlannerConfig())
+    result = stream_with_lies(valkyrie.world, Verifier(valkyrie.world).verify(msg, "d" * 64), every=300, from_phase=2.0)
+    assert_tipping_lies_refused(result)
+    assert max(lie[4] for lie in result["lies"]) > 0.2  # what one of them would have done

@@ -9,6 +9,7 @@ from planner.controller import Controller
 from planner.trajectory import interpolate, stream_length, stream_phase
 from planner_service.config import PlannerConfig
 from planner_service.service import preview
+from tests.bridge.lies import assert_tipping_lies_refused, stream_with_lies
 from wire import schema
 
 
@@ -96,3 +97,12 @@ def test_a_plan_for_another_robot_or_not_feasible_is_refused(genuine, verifier):
     names = [*genuine.joint_names[:-1], "someone_elses_joint"]
     assert _refused(verifier, msgspec.structs.replace(genuine, joint_names=names)).rule == "plan-model"
     assert _refused(verifier, msgspec.structs.replace(genuine, feasible=False)).rule == "plan-infeasible"
+
+
+def test_a_command_within_the_tolerances_that_would_tip_the_robot_is_refused(genuine, verifier, world):
+    """0.015 rad on the left shoulder lifts its forearm off the rim; 0.91 τ − 0.95 N·m unloads both:
+    on the path, within the torque's tolerance, under the velocity limit, and the ZMP 1-40 mm
+    outside r_s (the CI run that faulted the bridge in test_hostile, 0.1536 m)."""
+    result = stream_with_lies(world, verifier.verify(genuine, "d" * 64), every=400, from_phase=2.0)
+    assert_tipping_lies_refused(result)
+    assert {lie[0] for lie in result["lies"] if not lie[2]} == {"q0 +0.015 rad", "0.91 tau - 0.95 N·m"}

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 from planner import statics
-from planner.rim import RimCandidate, nearest
+from planner.rim import RimCandidate, nearest, nearest_at, nearest_expr
 
 R_PORT, RHO, LENGTH = 0.1016, 0.0691, 0.2871  # an 8-inch port, Valkyrie's forearm capsule
 SAMPLES = 20_000
@@ -76,6 +76,20 @@ def test_nearest_finds_the_global_minimum_far_from_the_port_too():
         u /= np.linalg.norm(u)
         w = c.rim_point(nearest(a, u, c)) - a
         assert np.sqrt(w @ w - (u @ w) ** 2) - c.radius == pytest.approx(direct_phi(c, a, u), abs=1e-9)
+
+
+def test_the_compiled_search_finds_the_rim_point_nearest_does():
+    """nearest_expr (what planner.balance compiles) against nearest_at, near the port and far from it."""
+    c = _port()
+    R, p = ca.SX.sym("R", 3, 3), ca.SX.sym("p", 3)
+    found = ca.Function("nearest", [R, p], [nearest_expr(c, R, p)])
+    rng = np.random.default_rng(7)
+    frames = [_pose(rng, c)[:2] for _ in range(40)]
+    frames += [(pin.exp3(rng.normal(size=3)), c.center + rng.normal(0, 0.3, 3)) for _ in range(40)]
+    for R_, p_ in frames:
+        expected = nearest_at(c, R_, p_)
+        got = float(found(R_, p_))
+        assert abs(np.angle(np.exp(1j * (got - expected)))) < 1e-9, (got, expected)
 
 
 def test_numpy_and_casadi_geometry_agree():

@@ -44,11 +44,18 @@ def liar(stack, world):
 
 def _goal(stack: Stack) -> schema.Plan:
     """The paper path from wherever the robot is: out to its end, or back to its start."""
+    # the stack is the module's: a test that left it latched says so here, not as the next one's failure
+    assert stack.state.mode == "IDLE", f"the bridge is {stack.state.mode} from an earlier test: {stack.state.fault}"
     here = schema.unpack(stack.state.object, 3)[:2]
     target = NEAR if here[1] > (NEAR[1] + FAR[1]) / 2 else FAR
     plan = stack.goal(int(time.time_ns() % 2**31), target)
     assert plan.feasible, plan.reason
     return plan
+
+
+#: where on the path `_run` lies: the rims are loaded, and from here on (to the path's end at 9)
+#: 0.015 rad on the left shoulder, or 0.91 τ − 0.95 N·m, would put the ZMP outside r_s
+LOADED = 2.6
 
 
 def _run(stack: Stack, plan: schema.Plan, during=None) -> tuple[schema.State, dict[str, int]]:
@@ -59,7 +66,7 @@ def _run(stack: Stack, plan: schema.Plan, during=None) -> tuple[schema.State, di
     assert reply.accepted, reply.reason
     stack.wait_mode("EXECUTING")
     if during is not None:
-        time.sleep(1.2)  # past the second waypoint: the supports are loaded
+        wait_for(lambda: stack.state.phase >= LOADED, 10, f"the stream past phase {LOADED}")
         during()
     end = stack.wait_done(20)
     assert end.mode == "IDLE", (end.mode, end.fault)
@@ -92,12 +99,10 @@ def _lie_until_refused(stack: Stack, liar: Liar, change, rule: str) -> int:
     return MAX_LIES
 
 
-def _stream_lies(refused: dict[str, int], rule: str, sent: int) -> None:
-    """Every lie refused, by `rule` or as a replay (see _lie_until_refused), and BY_RULE by `rule`."""
-    assert sum(refused.values()) == sent and set(refused) <= {rule, "seq"} and refused.get(rule, 0) >= BY_RULE, (
-        refused,
-        sent,
-    )
+def _stream_lies(refused: dict[str, int], rule: str, sent: int, backstop: str = "") -> None:
+    """Every lie refused, by `rule`, as a replay (see _lie_until_refused) or by `backstop`, and BY_RULE by `rule`."""
+    allowed = {rule, "seq", backstop} - {""}
+    assert sum(refused.values()) == sent and set(refused) <= allowed and refused.get(rule, 0) >= BY_RULE, (refused, sent)
 
 
 def _delta(end: schema.State, before: schema.State) -> dict[str, int]:
@@ -163,25 +168,36 @@ def test_forged_torques_are_refused_and_the_genuine_stream_goes_on(stack, liar, 
 
 
 SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URDF's)
+
+
+def _unloading(c: schema.Command) -> dict:
+    tau = schema.unpack(c.tau_ff, 8)
+    return {"tau_ff": schema.pack(0.91 * tau - 0.95 * np.sign(tau))}
+
+
 MOTION_LIES = {
-    # (the lie, the rule that refuses it)
-    "phase jump": (lambda c: {"phase": min(c.phase + 1.0, 9.0)}, "phase"),
-    "1 rad in 5 ms": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 1.0 * SHOULDER)}, "path"),
+    # (the lie, the rule that refuses it, the rule that refuses it when that one cannot)
+    "phase jump": (lambda c: {"phase": min(c.phase + 1.0, 9.0)}, "phase", ""),
+    "1 rad in 5 ms": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 1.0 * SHOULDER)}, "path", ""),
     # 7.5 rad/s or more, within the path's tolerance (0.015 of 0.02 rad) and the step limit (0.02 rad):
-    # only the speed tells
-    "too fast on the path": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 0.015 * SHOULDER)}, "velocity"),
-    "seq 2^62": (lambda c: {"seq": 2**62}, "seq"),
+    # the speed tells, but not when it arrives more than 2.5 ms after the last genuine command (a
+    # stalled stream). It lifts the left forearm off its rim: the predicted ZMP refuses it then, as
+    # it had to in CI, where one got through and the bridge faulted at 0.1536 m.
+    "too fast on the path": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 0.015 * SHOULDER)}, "velocity", "zmp"),
+    # within the torque's tolerance (10% + 1 N·m): it unloads both rims, and only the physics tells
+    "torque that unloads the rims": (_unloading, "zmp", ""),
+    "seq 2^62": (lambda c: {"seq": 2**62}, "seq", ""),
 }
 
 
 @pytest.mark.parametrize("lie", MOTION_LIES)
 def test_forged_motion_is_refused_and_the_genuine_stream_goes_on(stack, liar, lie):
     plan = _goal(stack)
-    change, rule = MOTION_LIES[lie]
+    change, rule, backstop = MOTION_LIES[lie]
 
     sent = []
     end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, change, rule)))
-    _stream_lies(refused, rule, sent[0])
+    _stream_lies(refused, rule, sent[0], backstop)
 
 
 def test_malformed_commands_in_the_stream_are_refused_and_it_goes_on(stack, liar):
