@@ -19,7 +19,9 @@ and derives the rest with its own model (the URDF and the scene, planner.check):
   nothing (planner.check.between).
 
 What it derives is what it then holds the stream to: the Eq. 10 torque along the
-path, which every command's tau_ff must match, and the support to hold with.
+path, which every command's tau_ff must match; the support to hold with; and Eq. 10
+read backwards there, with which `Predictor` finds what each command would do to the
+ZMP before the robot gets it.
 """
 
 from __future__ import annotations
@@ -289,7 +291,7 @@ class Predictor:
     linearised: it is Eqs. 1-5 at the command's q_des (planner.balance), so a support that
     q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
     both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and
-    0.9 τ − 1 N·m unloads both rims; each puts the ZMP up to 40 mm outside r_s.
+    0.91 τ − 0.95 N·m unloads both rims; each puts the ZMP up to 40 mm outside r_s.
     """
 
     def __init__(self, world: World):
