@@ -110,6 +110,11 @@ class PlannerService:
         terminal_nlp(self.planner, cfg.options.solver)  # the settle's and the map's, built before the first goal
         self.controller = Controller(self.robot, self.scene, self.planner.candidates)
         self.lock = threading.Lock()
+        # held around every solve of the planning loop, and taken by a stream before its first
+        # command: one casadi solve holds the GIL throughout, up to ~30 ms on Valkyrie (a terminal
+        # solve that fails and rebuilds its QP). A reach-map solve that overran an approval starved
+        # the stream of its GIL for 25.7 ms mid-motion, and the bridge's watchdog held (20 ms).
+        self.solving = threading.Lock()
         self.wake = threading.Event()
         self.goal: schema.Goal | None = None
         self.state: schema.State | None = None
@@ -193,8 +198,11 @@ class PlannerService:
         with self.lock:
             return self.goal is not None and self.goal.goal_id != goal_id
 
+    def _streaming(self) -> bool:
+        return self.streaming is not None and self.streaming.is_alive()
+
     def plan_goal(self, goal: schema.Goal) -> None:
-        if self.streaming is not None and self.streaming.is_alive():
+        if self._streaming():
             self.status(Activity.EXECUTING, f"goal {goal.goal_id} refused: a plan is executing; wait for it or abort it")
             return
         if not self.state_seen.wait(STATE_WAIT_S):
@@ -206,11 +214,19 @@ class PlannerService:
         self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")
         # the map so far (it is built in this thread, between goals): its routes where the straight path ends short
         reach = self.reach.result() if self.reach is not None else None
+        # a stream approved meanwhile waits for this plan's solves: they stop at the next waypoint
         plan = self.planner.plan_goal(
-            target, start=q, cancelled=lambda: self._superseded(goal.goal_id), reach=reach, start_gamma=gamma0
+            target,
+            start=q,
+            cancelled=lambda: self._superseded(goal.goal_id) or self._streaming(),
+            reach=reach,
+            start_gamma=gamma0,
         )
         if self._superseded(goal.goal_id):
             self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
+            return
+        if self._streaming():
+            self.status(Activity.EXECUTING, f"goal {goal.goal_id} dropped: a plan started executing while it was planned")
             return
         plan_id = f"{goal.goal_id}-{uuid.uuid4().hex[:8]}"
         msg = preview(plan_id, goal.goal_id, plan, gamma0, self.planner, self.cfg)
@@ -229,7 +245,8 @@ class PlannerService:
         """Goals first, and the reach map one solve at a time between them: a goal never waits for the map."""
         done = None
         while not stop.is_set():
-            mapping = self._map_step()
+            with self.solving:
+                mapping = self._map_step()
             if not self.wake.wait(0.0 if mapping else 0.1):
                 continue
             self.wake.clear()
@@ -239,7 +256,8 @@ class PlannerService:
                 continue
             done = goal
             try:
-                self.plan_goal(goal)
+                with self.solving:
+                    self.plan_goal(goal)
             except (PlannerError, WireError) as exc:
                 self.status(Activity.IDLE, f"goal {goal.goal_id} refused: {exc}")
 
@@ -252,7 +270,7 @@ class PlannerService:
         stream needs) or the bridge is moving.
         """
         state = self.state
-        if state is None or state.mode in schema.MOVING or (self.streaming is not None and self.streaming.is_alive()):
+        if state is None or state.mode in schema.MOVING or self._streaming():
             return False
         q = schema.unpack(state.q, self.robot.nq, "state q")
         # a joint farther than planner.reach.SAME_START_RAD from the map's start: the robot has moved
@@ -317,6 +335,8 @@ class PlannerService:
         durations = segment_times(qs, msg.segment_s)
         rate, dt = msg.rate_hz, 1.0 / msg.rate_hz
         ticks = stream_length(rate, durations)
+        with self.solving:  # the solve in progress ends first (at most one: none starts while this thread lives)
+            pass
         self.status(Activity.EXECUTING, f"streaming plan {msg.plan_id}: {ticks + 1} commands at {rate:.0f} Hz")
         t0 = time.perf_counter()
         for seq in range(ticks + 1):
