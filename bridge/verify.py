@@ -265,7 +265,7 @@ class Prediction:
         lost: (k,) bool, where γ̂ is pushed onto a link that the command's q_des lifts
             farther than CONTACT_TOLERANCE from its edge or rim: it carries nothing.
         zmp: m, the ZMP's distance from the centre at q_des with γ̂ (Eqs. 1-4,
-            planner.check.Checker.held).
+            planner.balance).
         names: the candidates, for the words.
     """
 

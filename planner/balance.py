@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from planner import rim, statics
-from planner.contact import ACTIVE_FORCE, CONTACT_TOLERANCE, SupportCandidate
+from planner.contact import SupportCandidate, held
 from planner.kinematics import Kinematics
 from planner.model import Robot
 from planner.scene import Scene
@@ -38,10 +38,8 @@ class Balance:
         for k, c in enumerate(candidates):
             joint = kin.joints[c.joint]
             psi = rim.nearest_expr(c, joint.R, joint.p) if c.extra else None
-            geo = c.geometry(joint.R, joint.p, kin.joint_axis_world(c.joint), psi)
-            loaded = gamma[k] > ACTIVE_FORCE
-            gone = ca.logic_and(loaded, geo.phi > CONTACT_TOLERANCE)
-            supports.append((geo.axis_point, geo.force(ca.if_else(gone, 0.0, gamma[k])), ca.DM.zeros(3)))
+            support, gone = held(c.geometry(joint.R, joint.p, kin.joint_axis_world(c.joint), psi), gamma[k])
+            supports.append(support)
             lost.append(gone)
         zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, statics.on_robot(hands, h_c) + supports)
         self.fun = ca.Function("balance", [ca.vertcat(q, gamma)], [ca.vertcat(zmp, *lost)])

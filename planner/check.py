@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner import controller, rim, statics
-from planner.contact import ACTIVE_FORCE, CONTACT_TOLERANCE, SupportCandidate
+from planner.contact import ACTIVE_FORCE, SupportCandidate, held
 from planner.errors import PlanningError
 from planner.model import Robot, joint_axis
 from planner.nlp.constraints import arm_chains, wall_rules
@@ -187,11 +187,8 @@ class Checker:
         for k, c in enumerate(self.candidates):
             R, p, axis = ca.SX.sym(f"R{k}", 3, 3), ca.SX.sym(f"p{k}", 3), ca.SX.sym(f"axis{k}", 3)
             psi = ca.SX.sym(f"psi{k}", c.extra)
-            geo = c.geometry(R, p, axis, psi if c.extra else None)
-            loaded = gamma[k] > ACTIVE_FORCE
-            gone = ca.logic_and(loaded, geo.phi > CONTACT_TOLERANCE)
-            carried = ca.if_else(ca.logic_and(loaded, ca.logic_not(gone)), gamma[k], 0.0)
-            supports.append((geo.axis_point, geo.force(carried), ca.DM.zeros(3)))
+            support, gone = held(c.geometry(R, p, axis, psi if c.extra else None), gamma[k])
+            supports.append(support)
             lost.append(gone)
             placements += [ca.vec(R), p, axis, psi]
         zmp = statics.zmp(com, self.robot.mass, self.scene.gravity, on_robot + supports)

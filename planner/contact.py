@@ -67,6 +67,19 @@ class ContactGeometry:
         return gamma * self.direction
 
 
+def held(geo: ContactGeometry, gamma: ca.SX) -> tuple[tuple, ca.SX]:
+    """A support as a compiled check sees it: (its wrench on the robot as statics.zmp takes it, lost).
+
+    Lost where γ > ACTIVE_FORCE is asked of a link farther than CONTACT_TOLERANCE from its
+    edge or rim: it carries nothing; nor does an unloaded one. The force acts through the
+    link's axis point (Eq. 8).
+    """
+    loaded = gamma > ACTIVE_FORCE
+    gone = ca.logic_and(loaded, geo.phi > CONTACT_TOLERANCE)
+    carried = ca.if_else(ca.logic_and(loaded, ca.logic_not(gone)), gamma, 0.0)
+    return (geo.axis_point, geo.force(carried), ca.DM.zeros(3)), gone
+
+
 class SupportCandidate(Protocol):
     """What the planner asks of a support candidate, a port's edge (here) or its rim (planner.rim)."""
 
