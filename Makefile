@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 VALKYRIE := $(VENV)/.valkyrie
 SCENE ?= paper
 
-.PHONY: run test lint bench clean
+.PHONY: run test check shuffled bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +25,17 @@ test: $(STAMP) $(VALKYRIE)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
+
+#: the loop between edits (under a minute warm): no process, browser, Valkyrie or seconds-long test
+check: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/lint-imports
+	$(BIN)/python -m pytest -q -m "not slow"
+
+#: the whole suite in a shuffled order (SEED=n repeats one): no outcome may depend on the order
+SEED ?= $(shell date +%s)
+shuffled: $(STAMP) $(VALKYRIE)
+	$(BIN)/python -m pytest -q -p random_order --random-order-bucket=module --random-order-seed=$(SEED)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.planner

@@ -1,1 +1,1 @@
-"""The browser supervisor (issue 4)."""
+"""The browser supervisor: the GUI (viser), its rules, and its session on the bus."""

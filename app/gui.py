@@ -30,8 +30,8 @@ from planner.scene import Scene
 from wire import schema
 
 if TYPE_CHECKING:
-    from planner.contact import SupportCandidate
     from planner.model import Robot
+    from planner.physics import SupportCandidate
 
 #: the camera every browser starts with: behind and above the robot, looking into the glovebox;
 #: m, from (0, 0, the work plane), and the point it looks at from (0, the wall, the work plane)

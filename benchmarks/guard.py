@@ -9,9 +9,9 @@ stream through three guards:
 
 - the tolerances only (the guard before the prediction: what it let through includes
   commands that tip the robot, tests/bridge/lies.py);
-- the prediction on Pinocchio's kinematics (`planner.check.Checker.held`, what a user
+- the prediction on Pinocchio's kinematics (`planner.physics.check.Checker.held`, what a user
   of this package would reach for first);
-- the prediction as the bridge makes it (`bridge.verify.Predictor`: planner.balance's
+- the prediction as the bridge makes it (`bridge.verify.Predictor`: planner.physics.balance's
   compiled function, on casadi's buffer call).
 
 Medians over the rounds of each round's per-command median and p99 (µs).
@@ -28,11 +28,9 @@ import numpy as np
 from benchmarks.markdown import write_section
 from bridge.safety import Guard, Limits
 from bridge.verify import Prediction, Predictor, VerifiedPlan, Verifier
-from planner.check import Checker
-from planner.controller import Controller
 from planner.nlp import Options
-from planner.plan import Planner
-from planner.trajectory import interpolate, stream_length
+from planner.physics import Checker, Controller
+from planner.planning import Planner, interpolate, stream_length
 from planner.world import World, load_world
 from planner_service.config import PlannerConfig
 from planner_service.service import preview

@@ -27,7 +27,7 @@ import numpy as np
 
 from benchmarks.markdown import write_section
 from glovebox.harness import REPO, Stack
-from planner.trajectory import segment_times, stream_length
+from planner.planning import segment_times, stream_length
 from wire import schema
 from wire.session import Endpoints, open_session
 

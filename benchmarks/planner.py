@@ -3,7 +3,7 @@
     python -m benchmarks.planner [--scene paper|valkyrie] [--repeats 3] [--grid 5] [--timing 21] [--maps 5]
 
 - "planner": `--solver sqp` as shipped: casadi sqpmethod + qpOASES over contact
-  modes (planner.modes), warm-started, every answer verified with Pinocchio, with
+  modes (planner.nlp.modes), warm-started, every answer verified with Pinocchio, with
   IPOPT as the fallback where the planner uses it;
 - "ipopt": casadi IPOPT with default options (bound relaxation off);
 - "slsqp": scipy SLSQP with exact casadi gradients and Jacobians.
@@ -16,12 +16,12 @@ Each solves the same waypoint NLP (Eq. 6) and the same terminal NLP (the settle)
    settle phase; the planner with the start's reach map, whose routes it follows where
    the straight path ends short, and also without it). Per solver: plans feasible, goals reached within goal_tolerance,
    the median final error and plan time. For every goal, the closest point
-   (planner.closest: IPOPT from several starts, in every contact mode) gives the best
+   (planner.planning.closest: IPOPT from several starts, in every contact mode) gives the best
    final error any motion could reach; the planner's optimality gap is its final
    error less that.
 3. The 40 cm goal, `--timing` times: the plan time, settle included, with the map and
    without, and with the map but the stream between waypoints unchecked (`Planner.bridged`
-   off, as before issue 14), interleaved (for Valkyrie also the goal at its own path's end,
+   off: the planner before its stream was checked), interleaved (for Valkyrie also the goal at its own path's end,
    which it can nearly reach). The check's own cost is timed inside the plans with the map:
    the difference of two plans' times is mostly the solver's run-to-run spread.
 4. The reach map from the start, `--maps` times: its build time (measured first: the
@@ -43,12 +43,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from benchmarks.markdown import write_section
-from planner.closest import closest_point
-from planner.nlp import ContactNLP, Options, Solution
-from planner.nlp.problem import STEP_LIMIT
-from planner.plan import Planner
-from planner.reach import ReachMap
-from planner.settle import terminal_nlp
+from planner.nlp import STEP_LIMIT, ContactNLP, Options, Solution
+from planner.planning import Planner, ReachMapBuilder, closest_point
 from planner.world import load_world
 
 PLANNER = "planner (sqp + fallback)"
@@ -101,7 +97,7 @@ class Slsqp:
         )
         seconds = time.perf_counter() - t0
         rows = g(r.x)
-        # SLSQP gives no multipliers: what binds is then found by the reach test alone (planner.binding)
+        # SLSQP gives no multipliers: what binds is then found by the reach test alone (planner.planning.binding)
         lam_x, lam_g = np.zeros(lay.size), np.zeros(len(rows))
         q, gamma = lay.q(r.x, theta), lay.forces(r.x)
         return Solution(r.x, q, gamma, lay.slack_value(r.x), rows, lam_x, lam_g, bool(r.success), str(r.message), r.nit, seconds)
@@ -111,10 +107,10 @@ def planners(world) -> dict[str, Planner]:
     """The three solvers, each as a Planner over the same world and NLPs."""
     sqp, ipopt = Planner(world, Options(solver="sqp")), Planner(world, Options(solver="ipopt"))
     slsqp = Planner(world, Options(solver="ipopt"))
-    slsqp.nlp = Slsqp(slsqp.nlp)
-    slsqp.__dict__.setdefault("_terminal", {})["ipopt"] = Slsqp(terminal_nlp(ipopt, "ipopt"))
+    slsqp.problems.waypoint = Slsqp(slsqp.problems.waypoint)
+    slsqp.problems.terminals["ipopt"] = Slsqp(ipopt.terminal_nlp("ipopt"))
     for p in (sqp, ipopt):
-        terminal_nlp(p, p.options.solver)
+        p.terminal_nlp(p.options.solver)
     return {PLANNER: sqp, "casadi ipopt": ipopt, "scipy slsqp": slsqp}
 
 
@@ -159,7 +155,7 @@ def wide_goals(solvers: dict, n: int, reach, wide) -> tuple[np.ndarray, dict, np
                 ends.append(solved[-1].q)
         q0, lo, hi = sqp.q_start, sqp.robot.q_min, sqp.robot.q_max
         starts = [q0, *ends, *(np.clip(q0 + rng.normal(0.0, 0.25, q0.shape), lo, hi) for _ in range(2))]
-        best = closest_point(sqp, goal, starts)
+        best = closest_point(sqp.problems, goal, starts)
         ours = min(r["error"] for rs in results.values() for r in rs[-1:])  # no plan may beat the reference
         closest.append(min(best.error, ours) if np.isfinite(best.error) else ours)
     return goals, results, np.array(closest)
@@ -182,7 +178,7 @@ def main() -> None:
     maps = []
     for _ in range(args.maps):
         t0 = time.perf_counter()
-        m = ReachMap(sqp, sqp.q_start, np.zeros(len(sqp.candidates))).build()
+        m = ReachMapBuilder(sqp.problems, sqp.q_start, np.zeros(len(sqp.candidates))).build()
         maps.append(time.perf_counter() - t0)
     goals, wide, closest = wide_goals(solvers, args.grid, m, WIDE[args.scene])
     far = scene.object_start + [0.0, 0.40]
@@ -213,7 +209,7 @@ def main() -> None:
                     del sqp.bridged
                 if rmap is not None:
                     timing[name][3].append(sum(checking))
-            sqp.bridged = lambda plan, truncate=True: plan  # the planner before its stream was checked (issue 14)
+            sqp.bridged = lambda plan, truncate=True: plan  # the planner before its stream was checked
             try:
                 t0 = time.perf_counter()
                 sqp.plan_goal(goal, reach=m)

@@ -1,1 +1,1 @@
-"""The Valkyrie bridge (issue 3)."""
+"""The bridge: the only process that talks to the robot, and the safety it enforces by itself."""

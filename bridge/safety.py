@@ -11,7 +11,7 @@ itself (bridge.verify) and to its own monotonic clock:
   the last accepted command, and its stream time (seq / rate) runs no faster than
   the bridge's clock from the first command on (max_age of slack: that first one
   may have come late);
-- the phase is the plan's at that seq: the bridge derives it (planner.trajectory),
+- the phase is the plan's at that seq: the bridge derives it (planner.planning.stream),
   so a command cannot jump ahead on the path;
 - a command is stale when it arrived more than max_age after the freshest of its
   stream: the sender's stamps are compared with each other on the bridge's clock,
@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge.verify import ZMP_TOL, Prediction, Predictor, VerifiedPlan
-from planner.trajectory import interpolate
+from planner.planning import interpolate
 from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
 

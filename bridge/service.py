@@ -28,7 +28,7 @@ from bridge.errors import BridgeError
 from bridge.safety import Guard
 from bridge.sim import SimRobot
 from bridge.verify import PlanRefused, VerifiedPlan, Verifier
-from planner.controller import Controller
+from planner.physics import Controller
 from planner.world import World, load_world
 from wire import schema
 from wire.errors import WireError

@@ -12,7 +12,7 @@ Each step is a static equilibrium:
   solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge or rim,
   with N_S taken over those that end up loaded; a torque that is exactly τ_g + τ_h
   (S = ∅) loads no support, touched or not. τ_g, the arms' own weight, is zero for
-  the planar arms; a rim's contact point is found from q (planner.rim.nearest).
+  the planar arms; a rim's contact point is found from q (planner.physics.rim.nearest).
 
 Rigid quasi-static contact is statically indeterminate; this closure is the paper's
 own controller model, so a nominal run reproduces the plan and any divergence comes
@@ -31,10 +31,8 @@ from scipy.optimize import nnls
 
 from bridge.backend import Measurement
 from bridge.errors import BridgeError
-from planner import statics, torque
-from planner.contact import ACTIVE_FORCE, CONTACT_TOLERANCE
-from planner.controller import gravity_torque, hand_jacobians, hand_points, supports
 from planner.model import Robot
+from planner.physics import ACTIVE_FORCE, CONTACT_TOLERANCE, controller, statics, torque
 from planner.scene import Scene
 
 #: relative residual under which a torque is read as Eq. 10 exactly (float64 round-off)
@@ -90,13 +88,13 @@ class SimRobot:
         model, data = self.robot.model, self.data
         pin.framesForwardKinematics(model, data, self.q)
         pin.computeJointJacobians(model, data, self.q)
-        points = hand_points(self.robot, self.scene, data)
+        points = controller.hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(points, (points[0] + points[1]) / 2, self.object_wrench)
-        tau_h = torque.object_torque(hand_jacobians(self.robot, self.scene, data), h_c)
-        unit = supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
+        tau_h = torque.object_torque(controller.hand_jacobians(self.robot, self.scene, data), h_c)
+        unit = controller.supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
         gamma = np.zeros(len(self.candidates))
         # what the servos hold the arms' own weight with is no push on a support
-        pushed = self.tau - gravity_torque(self.robot, self.scene, data, self.q)
+        pushed = self.tau - controller.gravity_torque(self.robot, self.scene, data, self.q)
         scale = EXACT * (1.0 + np.linalg.norm(self.tau))
         if np.linalg.norm(pushed - tau_h) <= scale:
             # τ = τ_g + τ_h: Eq. 10 with no support at all, as the controller commands before

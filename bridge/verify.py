@@ -3,10 +3,10 @@
 A plan's `feasible`, its torques, ZMPs and contact points are the planner's claims,
 and the bridge takes none of them on its word. From the plan it takes only the path
 (q at [start_q, waypoint 0, …]), the support magnitudes γ there and the segment time,
-and derives the rest with its own model (the URDF and the scene, planner.check):
+and derives the rest with its own model (the URDF and the scene, planner.physics.check):
 
 - the joint limits at every point of the path;
-- the joint velocities along it, at the plan's segment times (planner.trajectory),
+- the joint velocities along it, at the plan's segment times (planner.planning.stream),
   against the URDF's velocity limits;
 - the supports: γ ≥ 0, loaded only where the link touches its edge or rim (γ·φ ≈ 0),
   at a point on the link, no link through an edge or rim (φ ≥ 0), and the wall's rules
@@ -16,7 +16,7 @@ and derives the rest with its own model (the URDF and the scene, planner.check):
 - the torques of Eq. 10 at every point, against the effort limits;
 - the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults), at
   every point and between them, where a support whose link does not touch carries
-  nothing (planner.check.between).
+  nothing (planner.planning.between).
 
 What it derives is what it then holds the stream to: the Eq. 10 torque along the
 path, which every command's tau_ff must match; the support to hold with; and Eq. 10
@@ -31,11 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.balance import Balance
-from planner.check import Checker, between
-from planner.contact import ACTIVE_FORCE
-from planner.controller import Controller
-from planner.trajectory import interpolate, segment_times, stream_phase
+from planner.physics import ACTIVE_FORCE, Balance, Checker, Controller
+from planner.planning import between, interpolate, segment_times, stream_phase
 from planner.world import World
 from wire import schema
 
@@ -94,11 +91,11 @@ class VerifiedPlan:
         rate_hz: the stream's rate: command seq is due seq / rate_hz s after the first.
         path: (P, n) rad, [start_q, waypoint 0, …].
         gamma: (P, k) N, the support at each point of the path.
-        durations: (P − 1,) s, each segment's time (planner.trajectory.segment_times).
+        durations: (P − 1,) s, each segment's time (planner.planning.stream.segment_times).
         tau_phase: (S,) the phases at which tau_ref is sampled, 0 … P − 1.
         tau_ref: (S, n) N·m, Eq. 10 by the bridge's own model along the path.
         reading: (S, k, n) N per N·m, Eq. 10 read backwards at the same phases
-            (planner.controller.Controller.with_reading): how much more each planned support
+            (planner.physics.controller.Controller.with_reading): how much more each planned support
             a torque δτ off tau_ref pushes, δγ = G δτ.
         peak_velocity: rad/s, the fastest joint speed along the path.
         max_zmp: m, the ZMP's largest distance from the centre at the path's points.
@@ -265,7 +262,7 @@ class Prediction:
         lost: (k,) bool, where γ̂ is pushed onto a link that the command's q_des lifts
             farther than CONTACT_TOLERANCE from its edge or rim: it carries nothing.
         zmp: m, the ZMP's distance from the centre at q_des with γ̂ (Eqs. 1-4,
-            planner.balance).
+            planner.physics.balance).
         names: the candidates, for the words.
     """
 
@@ -288,7 +285,7 @@ class Predictor:
 
     The plan's torque and support were derived when it was verified; a command's torque is
     read against them (Reference.pushed), exact for the plan's own torque. The geometry is not
-    linearised: it is Eqs. 1-5 at the command's q_des (planner.balance), so a support that
+    linearised: it is Eqs. 1-5 at the command's q_des (planner.physics.balance), so a support that
     q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
     both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and
     0.91 τ − 0.95 N·m unloads both rims; each puts the ZMP up to 40 mm outside r_s.

@@ -40,7 +40,7 @@ SCENE = "scene name in assets/scenes, or a .toml path (default %(default)s)"
 
 
 def _plan(args) -> int:
-    from planner.plan import Planner
+    from planner.planning import Planner
     from planner.report import plan_document, table, write
     from planner.world import load_world
 
@@ -53,9 +53,9 @@ def _plan(args) -> int:
         goal = np.array(args.goal, dtype=float)
         plan = planner.plan_goal(goal)
         if plan.feasible and not plan.reached:  # as the planner service plans: with the start's reach map at hand
-            from planner.reach import ReachMap
+            from planner.planning import ReachMapBuilder
 
-            start = ReachMap(planner, planner.q_start, np.zeros(len(planner.candidates))).build()
+            start = ReachMapBuilder(planner.problems, planner.q_start, np.zeros(len(planner.candidates))).build()
             plan = planner.plan_goal(goal, reach=start)
     doc = plan_document(world, options, plan)
     write(world, plan, doc, Path(args.out))

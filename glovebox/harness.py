@@ -332,8 +332,8 @@ class ProbePlanner:
     genuine article a test then lies beside (planner library, planner_service.preview)."""
 
     def __init__(self, world, segment_s: float = 1.0, rate_hz: float = 500.0):
-        from planner.controller import Controller
-        from planner.plan import Planner
+        from planner.physics import Controller
+        from planner.planning import Planner
         from planner_service.config import PlannerConfig
 
         self.world, self.cfg = world, PlannerConfig(segment_s=segment_s, rate_hz=rate_hz)
@@ -342,7 +342,7 @@ class ProbePlanner:
 
     def plan(self, plan_id: str, state: schema.State, forward: float) -> schema.Plan:
         """A plan from the measured state, the bar `forward` m ahead along +y."""
-        from planner.controller import hand_points
+        from planner.physics import controller
         from planner_service.service import preview
 
         robot = self.world.robot
@@ -350,7 +350,7 @@ class ProbePlanner:
         gamma0 = np.frombuffer(state.gamma, dtype="<f8").copy()
         data = robot.model.createData()
         pin.framesForwardKinematics(robot.model, data, q)
-        hands = hand_points(robot, self.world.scene, data)
+        hands = controller.hand_points(robot, self.world.scene, data)
         start = ((hands[0] + hands[1]) / 2)[:2]
         plan = self.planner.plan(self.world.scene.path_between(start, start + [0.0, forward]), start=q)
         assert plan.feasible, plan.reason
@@ -358,7 +358,7 @@ class ProbePlanner:
 
     def command(self, msg: schema.Plan, seq: int, **change) -> schema.Command:
         """Command seq of msg's stream, as the planner would send it now; `change` lies in it."""
-        from planner.trajectory import interpolate, segment_times, stream_length, stream_phase
+        from planner.planning import interpolate, segment_times, stream_length, stream_phase
 
         n, k = len(msg.joint_names), len(msg.contact_names)
         qs = np.array([schema.unpack(msg.start_q, n), *(schema.unpack(w.q, n) for w in msg.waypoints)])

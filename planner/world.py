@@ -1,13 +1,13 @@
 """The robot in its scene at the start of the job: what every process builds once.
 
 `load_world` is the one start-up: the scene file, its robot (the URDF, or a reduction
-of one), the initial grasp (an IPOPT solve, planner.grasp) and the contact candidates
+of one), the initial grasp (an IPOPT solve, planner.nlp.start) and the contact candidates
 read at that grasp. The planner, the bridge, the app and the records all start from
 it, so they agree on the start and on every candidate.
 
 The scene names its robot, and the robot decides the model: the paper's planar arms
-see each port as two edges in their plane (planner.contact); spatial arms lean on a
-round port's rim (planner.rim) and weld the bar in 6-D.
+see each port as two edges in their plane (planner.physics.contact); spatial arms lean on a
+round port's rim (planner.physics.rim) and weld the bar in 6-D.
 """
 
 from __future__ import annotations
@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import contact, rim
-from planner.contact import SupportCandidate
 from planner.errors import SceneError
-from planner.grasp import Grasp, grasp_at, initial_configuration
-from planner.model import Robot, load_robot
+from planner.model import Grasp, Robot, grasp_at, load_robot
+from planner.nlp import initial_configuration
+from planner.physics import SupportCandidate, contact, rim
 from planner.scene import DEFAULT_SCENE, Scene, load_scene
 
 

@@ -24,12 +24,9 @@ from contextlib import ExitStack
 import numpy as np
 import zenoh
 
-from planner.controller import Controller
 from planner.errors import PlannerError
-from planner.plan import Plan, Planner
-from planner.reach import ReachMap
-from planner.settle import terminal_nlp
-from planner.trajectory import interpolate, segment_times, stream_length, stream_phase
+from planner.physics import Controller
+from planner.planning import Plan, Planner, ReachMapBuilder, interpolate, segment_times, stream_length, stream_phase
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 from wire import schema
@@ -49,7 +46,7 @@ class Activity(enum.StrEnum):
     EXECUTING = "EXECUTING"
 
 
-#: s of solving a reach map may take: the issue's bound; the paper scene's takes 0.4-0.9
+#: s of solving a reach map may take, so that a map is there soon after the robot stops
 REACH_BUDGET_S = 2.0
 #: a goal waits this long for the bridge's first state before it is refused (s)
 STATE_WAIT_S = 2.0
@@ -107,13 +104,12 @@ class PlannerService:
         world = load_world(cfg.scene)
         self.scene, self.robot = world.scene, world.robot
         self.planner = Planner(world, cfg.options)
-        terminal_nlp(self.planner, cfg.options.solver)  # the settle's and the map's, built before the first goal
+        self.planner.terminal_nlp(cfg.options.solver)  # the settle's and the map's, built before the first goal
         self.controller = Controller(self.robot, self.scene, self.planner.candidates)
         self.lock = threading.Lock()
         # held around every solve of the planning loop, and taken by a stream before its first
-        # command: one casadi solve holds the GIL throughout, up to ~30 ms on Valkyrie (a terminal
-        # solve that fails and rebuilds its QP). A reach-map solve that overran an approval starved
-        # the stream of its GIL for 25.7 ms mid-motion, and the bridge's watchdog held (20 ms).
+        # command: one casadi solve holds the GIL throughout (tens of ms on Valkyrie), longer than
+        # the bridge's watchdog, so no solve may run beside a stream
         self.solving = threading.Lock()
         self.wake = threading.Event()
         self.goal: schema.Goal | None = None
@@ -125,7 +121,7 @@ class PlannerService:
         self.bridge_alive = False
         self.activity = Activity.IDLE
         self.log = Log("planner")
-        self.reach: ReachMap | None = None  # the map being built, or the last one
+        self.reach: ReachMapBuilder | None = None  # the map being built, or the last one
         self.reach_sent = False
         self.map_id = 0
 
@@ -273,10 +269,10 @@ class PlannerService:
         if state is None or state.mode in schema.MOVING or self._streaming():
             return False
         q = schema.unpack(state.q, self.robot.nq, "state q")
-        # a joint farther than planner.reach.SAME_START_RAD from the map's start: the robot has moved
+        # a joint farther than planner.planning.reach.SAME_START_RAD from the map's start: the robot has moved
         if self.reach is None or not self.reach.covers(q):
             gamma = schema.unpack(state.gamma, len(self.planner.candidates), "state gamma")
-            self.reach = ReachMap(self.planner, q, gamma)
+            self.reach = ReachMapBuilder(self.planner.problems, q, gamma)
             self.reach_sent = False
         if self.reach_sent:
             return False

@@ -3,7 +3,7 @@
 The motion is the last accepted approval's: the bridge's states from that approval
 until it left EXECUTING. The paper's three figures are drawn from the measured
 states at each waypoint the motion reached (the first state at or past each
-integer phase), through the same `planner.figures` as `glovebox plan`; the
+integer phase), through the same `planner.report.figures` as `glovebox plan`; the
 link geometry comes from Pinocchio at the measured q, the forces, torques, ZMP and
 FZMP are the bridge's measurements. The summary gives the ZMP margin, the peak
 support force and torque, the faults, aborts and refusals, and who approved.
@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 import assets
-from planner.check import Checker
-from planner.figures import figures
+from planner.physics import Checker
+from planner.report import figures
 from planner.world import load_world
 from records import recording
 from records.recording import RecordingError

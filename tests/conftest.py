@@ -1,9 +1,44 @@
+"""The worlds and planners the tests share, and the tiers the tests run in.
+
+Tiers, as pytest markers (registered in pyproject.toml; --strict-markers refuses any other):
+- system: real processes on 127.0.0.1, every test under tests/system;
+- browser: a real headless Chromium, every test that asks for the `chromium` fixture;
+- valkyrie: NASA's Valkyrie through its URDF, every test that asks for a `valkyrie*` fixture;
+- slow: all of those, and the tests marked slow where they are (seconds each).
+`make check` runs what is not slow; `make test` runs everything.
+
+The planners are built once a session (a Valkyrie NLP costs seconds to build) and each
+test gets one `fresh` (tests.planners), so no outcome depends on the tests before it.
+"""
+
+from pathlib import Path
+
 import pytest
 
 from planner.nlp import Options
-from planner.plan import Planner
+from planner.planning import Planner
 from planner.report import plan_document
 from planner.world import load_world
+from tests.planners import fresh
+
+TESTS = Path(__file__).resolve().parent
+VALKYRIE_FIXTURES = {"valkyrie", "valkyrie_world", "valkyrie_planner"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        folder = Path(str(item.fspath)).resolve().relative_to(TESTS).parts[0]
+        tiers = set()
+        if folder == "system":
+            tiers.add("system")
+        if "chromium" in item.fixturenames:
+            tiers.add("browser")
+        if VALKYRIE_FIXTURES & set(item.fixturenames) or item.get_closest_marker("valkyrie"):
+            tiers.add("valkyrie")
+        if tiers:
+            tiers.add("slow")
+        for tier in sorted(tiers):
+            item.add_marker(getattr(pytest.mark, tier))
 
 
 @pytest.fixture(scope="session")
@@ -22,10 +57,35 @@ def robot(world):
 
 
 @pytest.fixture(scope="session")
-def planner(world):
+def paper_planner(world):
     return Planner(world, Options(solver="sqp"))
 
 
+@pytest.fixture
+def planner(paper_planner):
+    """The paper scene's planner, fresh."""
+    return fresh(paper_planner)
+
+
 @pytest.fixture(scope="session")
-def paper_plan(planner):
+def paper_plan(paper_planner):
+    planner = fresh(paper_planner)
     return plan_document(planner.world, planner.options, planner.plan())
+
+
+@pytest.fixture(scope="session")
+def valkyrie_world():
+    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
+    return load_world("valkyrie")
+
+
+@pytest.fixture(scope="session")
+def valkyrie_planner(valkyrie_world):
+    """Valkyrie's planner, one a session: module fixtures take it `fresh` (tests.planners)."""
+    return Planner(valkyrie_world, Options(solver="sqp"))
+
+
+@pytest.fixture
+def valkyrie(valkyrie_planner):
+    """Valkyrie's planner, fresh."""
+    return fresh(valkyrie_planner)

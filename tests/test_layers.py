@@ -36,10 +36,16 @@ def test_the_tree_keeps_every_contract(tree):
 @pytest.mark.parametrize(
     "module, line, broken",
     [
-        ("planner/statics.py", "import wire.schema", "planner is not allowed to import wire"),
+        ("planner/physics/statics.py", "import wire.schema", "planner is not allowed to import wire"),
         ("wire/schema.py", "import records.recording", "wire is not allowed to import records"),
         ("bridge/safety.py", "import app.supervisor", "bridge is not allowed to import app"),
-        ("planner/contact.py", "import zenoh", "planner is not allowed to import zenoh"),
+        ("planner/physics/contact.py", "import zenoh", "planner is not allowed to import zenoh"),
+        # the planner's own floors
+        ("planner/physics/statics.py", "import planner.nlp", "planner.physics is not allowed to import planner.nlp"),
+        ("planner/model/robot.py", "import planner.physics", "planner.model is not allowed to import planner.physics"),
+        ("planner/nlp/modes.py", "import planner.planning", "planner.nlp is not allowed to import planner.planning"),
+        ("planner/planning/settle.py", "import planner.report", "planner.planning is not allowed to import planner.report"),
+        ("planner/scene/scene.py", "import planner.model", "planner.scene is not allowed to import planner.model"),
     ],
 )
 def test_an_import_up_or_across_a_layer_fails(tree, module, line, broken):

@@ -8,9 +8,12 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow  # ~7 s: builds and installs the wheel
 def test_an_installed_glovebox_plans_from_any_directory(tmp_path):
     source, site, out = tmp_path / "source", tmp_path / "site", tmp_path / "out"
     # built from a copy: setuptools writes build/ and *.egg-info beside the sources

@@ -282,7 +282,7 @@ class State(Message):
 
 
 class ReachMap(Message):
-    """key `reach`: where the bar can be put from `start_q`, cell by cell (planner.reach)."""
+    """key `reach`: where the bar can be put from `start_q`, cell by cell (planner.planning.reach)."""
 
     SCHEMA = "glovebox.ReachMap"
     SHAPES = {"start_q": ("n",), "xs": ("nx",), "ys": ("ny",), "verdict": ("nx", "ny"), "error": ("nx", "ny")}

@@ -1,6 +1,33 @@
-"""The contact-implicit NLP of one waypoint (Eqs. 5-6): its rows, its problem, its solution."""
+"""The contact-implicit NLP of one waypoint (Eqs. 5-6): its rows, its problem, its solution, its contact modes.
 
-from planner.nlp.problem import BALANCES, SOLVERS, ContactNLP, Options, Terminal
-from planner.nlp.solution import Layout, Mode, Solution
+- `ContactNLP`, `Options`, `Terminal`: the problem, built once and solved many times;
+- `Layout`, `Params`, `Solution`, `ContactMode`: what its x and p hold, and what a solve returns;
+- `modes`: SQP over contact modes, which the planner solves it with;
+- `Constraint`, `grasp_rows`: the rows, as the grasp's inverse kinematics shares them;
+- `initial_configuration`: the start, found by inverse kinematics on the same rows.
+"""
 
-__all__ = ["BALANCES", "SOLVERS", "ContactNLP", "Layout", "Mode", "Options", "Solution", "Terminal"]
+from planner.nlp import modes
+from planner.nlp.constraints import Constraint, grasp_rows
+from planner.nlp.problem import BALANCES, SOLVERS, STEP_LIMIT, TOL_DUAL, ContactNLP, Options, Terminal
+from planner.nlp.solution import ContactMode, Layout, Params, Solution
+from planner.nlp.start import START_CLEARANCE, initial_configuration
+
+__all__ = [
+    "BALANCES",
+    "SOLVERS",
+    "START_CLEARANCE",
+    "STEP_LIMIT",
+    "TOL_DUAL",
+    "Constraint",
+    "ContactMode",
+    "ContactNLP",
+    "Layout",
+    "Options",
+    "Params",
+    "Solution",
+    "Terminal",
+    "grasp_rows",
+    "initial_configuration",
+    "modes",
+]

@@ -5,10 +5,10 @@ failed waypoint's reason and a binding constraint are told in.
 
 Two robots, one set of rows (`Robot.planar`):
 - the paper's 2.5D arms: the palms a bar's length apart in the arm plane, each port
-  seen as its two edges (planner.contact), the wall rules of every joint, and the
+  seen as its two edges (planner.physics.contact), the wall rules of every joint, and the
   conservative torque row;
 - spatial arms (Valkyrie): a 6-D weld of the grasp frames, the round rim
-  (planner.rim), the grasp points in front of the wall, and Eq. 10 exactly.
+  (planner.physics.rim), the grasp points in front of the wall, and Eq. 10 exactly.
 """
 
 from __future__ import annotations
@@ -16,36 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import casadi as ca
-import numpy as np
-import pinocchio as pin
 
-from planner import contact
 from planner.errors import ModelError
-from planner.kinematics import Kinematics
-from planner.model import Robot
+from planner.model import Kinematics, Robot
+from planner.physics import contact, wall_rules
 from planner.scene import Scene
-
-
-@dataclass(frozen=True)
-class ArmChain:
-    """One arm as the NLP sees it: its palm frame, the joint carrying it, and its candidates."""
-
-    name: str
-    palm: int  # frame id
-    palm_joint: int
-    q_index: np.ndarray  # indices of the arm's joints in q
-    candidates: tuple[int, ...]  # indices into the candidate list
-
-
-def arm_chains(robot: Robot, scene: Scene, candidates: list[contact.SupportCandidate]) -> list[ArmChain]:
-    chains = []
-    for arm in scene.arms:
-        palm = robot.frame_id(arm.palm)
-        joint = robot.model.frames[palm].parentJoint
-        q_index = np.array([robot.model.joints[j].idx_q for j in robot.model.supports[joint][1:]])
-        cands = tuple(i for i, c in enumerate(candidates) if c.arm == arm.name)
-        chains.append(ArmChain(arm.name, palm, joint, q_index, cands))
-    return chains
 
 
 @dataclass
@@ -64,70 +39,11 @@ class Constraint:
         self.names.append(name)
 
 
-@dataclass(frozen=True)
-class WallRule:
-    """One point of an arm against the wall plane y = wall_y: the clearance σ (wall_y − y) − ρ ≥ 0.
-
-    Attributes:
-        name: in words, e.g. "left_elbow behind the wall".
-        joint: the joint whose origin it is, or None for a frame.
-        frame: the frame whose origin it is (the palm), or None.
-        side: +1 behind the wall (y ≤ wall_y − ρ), −1 in front (y ≥ wall_y + ρ).
-        radius: ρ (m), of the link there.
-    """
-
-    name: str
-    joint: int | None
-    frame: int | None
-    side: float
-    radius: float
-
-    def clearance(self, y, wall_y: float):
-        """m, ≥ 0 when the rule holds: y is the point's y (casadi or a number)."""
-        return self.side * (wall_y - y) - self.radius
-
-
-def wall_rules(robot: Robot, scene: Scene, chains) -> list[WallRule]:
-    """The wall is crossed only by the support link: joints before it behind, after it in front.
-
-    For spatial arms the rim rows keep the forearm's own crossing on its mesh (so the
-    elbow is behind the wall and the wrist in front, planner.rim); what is left is each
-    grasp point, the bar's radius in front of the wall.
-    """
-    model = robot.model
-    out = []
-    if not robot.planar:
-        for arm, chain in zip(scene.arms, chains):
-            out.append(WallRule(f"{arm.palm} in front of the wall", None, chain.palm, -1.0, scene.object_radius))
-        return out
-    for arm, chain in zip(scene.arms, chains):
-        support = robot.link_joint(arm.support_link)
-        joints = list(model.supports[chain.palm_joint][1:])
-        for j in joints[1:]:  # the shoulder is fixed to the pelvis
-            link = model.frames[model.getFrameId(model.names[j])].name
-            if j <= support:  # the link ending at joint j is behind the wall
-                out.append(WallRule(f"{link} behind the wall", j, None, 1.0, robot.radius(_link_of(robot, model.parents[j]))))
-            else:  # the one starting there, in front
-                out.append(WallRule(f"{link} in front of the wall", j, None, -1.0, robot.radius(_link_of(robot, j))))
-        radius = robot.radius(_link_of(robot, chain.palm_joint))
-        out.append(WallRule(f"{arm.palm} in front of the wall", None, chain.palm, -1.0, radius))
-    return out
-
-
 def wall_rows(robot: Robot, scene: Scene, kin: Kinematics, chains, cons: Constraint) -> None:
     """The wall rules as rows: clearance ≥ 0."""
     for rule in wall_rules(robot, scene, chains):
         y = kin.joints[rule.joint].p[1] if rule.joint is not None else kin.frame(rule.frame).p[1]
         cons.add(rule.clearance(y, scene.wall_y), 0.0, ca.inf, rule.name)
-
-
-def _link_of(robot: Robot, joint: int) -> str:
-    """The URDF link moved by `joint` (the body frame attached to it)."""
-    model = robot.model
-    for f in model.frames:
-        if f.parentJoint == joint and f.type == pin.FrameType.BODY and f.name in robot.link_radius:
-            return f.name
-    raise ModelError(f"joint {model.names[joint]!r} moves no link with a collision cylinder")
 
 
 def contact_rows(kin: Kinematics, candidates, cons: Constraint | None, extra=None) -> list[contact.ContactGeometry]:
@@ -161,7 +77,7 @@ def weld_error(kin: Kinematics, chains, position, rotation) -> ca.SX:
 
         ᴸp_R = R_Lᵀ (p_R − p_L) − ᴸp_R⁰,    vee((E − Eᵀ)/2),  E = (ᴸR_R⁰)ᵀ R_Lᵀ R_R
 
-    (ᴸp_R⁰, ᴸR_R⁰) is the relative pose at the start grasp (planner.grasp.Grasp), a
+    (ᴸp_R⁰, ᴸR_R⁰) is the relative pose at the start grasp (planner.model.Grasp), a
     parameter. vee((E − Eᵀ)/2) is sin θ times E's axis: zero iff E = I near I, with a
     full-rank Jacobian there; the nine rows of E − I would be rank-deficient (no LICQ).
     """
@@ -185,7 +101,7 @@ def grasp_rows(robot: Robot, kin: Kinematics, chains, reference, cons: Constrain
         cons.add(rows[i], 0.0, 0.0, "grasp")
 
 
-def eq10(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, mask, gravity) -> dict:
+def eq10_symbolic(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, mask, gravity) -> dict:
     """Eqs. 7-11 and gravity on the casadi chain: τ = τ_g + τ_S + N_S τ_h.
 
     - τ_g = Σ_b J_bᵀ m_b (−g): the arms' own weight (Pinocchio's generalised gravity;

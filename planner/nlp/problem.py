@@ -13,7 +13,7 @@ when it is given (0: the full NLP, below).
     subject to
         g(q) = 0                     the hands keep their grasp on the bar
         φ(q, ψ) ≥ 0, contact rows    non-penetration, contact on the link (Eq. 5;
-                                     planner.contact, planner.rim)
+                                     planner.physics.contact, planner.physics.rim)
         γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
         r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle (Eqs. 1-4)
         r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
@@ -35,7 +35,7 @@ with q = θ_k + δθ. Two robots, one NLP (`Robot.planar`, planner.nlp.constrain
   mode, uses the smooth m_k = γ_k / (γ_k + ε), ε = MASK_FORCE.
 
 The terminal variant (`terminal=True`, the settle phase and the closest point,
-planner.settle) has the same variables and rows, with p extended by [w_o, w_m, ρ, d]:
+planner.planning.settle) has the same variables and rows, with p extended by [w_o, w_m, ρ, d]:
 
     minimise  w_o‖g − p_o‖² + w_m‖δθ‖² + w3 s + w_f ‖γ/F‖² (+ w_b …, w_a …)
     with r_o's row replaced by
@@ -60,30 +60,24 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from planner import statics
-from planner.compiled import compiled
-from planner.contact import SupportCandidate
 from planner.errors import PlanningError
-from planner.kinematics import Kinematics
-from planner.model import Robot
-from planner.nlp.constraints import Constraint, arm_chains, contact_rows, eq10, grasp_rows, wall_rows
-from planner.nlp.solution import SLACK_SCALE, Layout, Mode, Solution
+from planner.model import Grasp, Kinematics, Robot
+from planner.nlp.compiled import compiled
+from planner.nlp.constraints import Constraint, contact_rows, eq10_symbolic, grasp_rows, wall_rows
+from planner.nlp.solution import SLACK_SCALE, ContactMode, Layout, Params, Solution
+from planner.physics import SupportCandidate, arm_chains, statics
 from planner.scene import Scene
-
-if TYPE_CHECKING:
-    from planner.grasp import Grasp
 
 #: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
 #: step with no status), and "regularize" needs ~10x the iterations; qpOASES
 #: handles the indefinite Hessian of the mode-fixed NLP on its working set.
 CONVEXIFY = "none"
-#: SQP stopping tolerances: primal well inside the check's 1e-6 (planner.check.TOL);
+#: SQP stopping tolerances: primal well inside the check's 1e-6 (planner.physics.check.TOL);
 #: dual relative to gradients of O(w1) = O(1e3)
 TOL_PRIMAL = 1e-9
 TOL_DUAL = 1e-6
@@ -92,9 +86,9 @@ TOL_DUAL = 1e-6
 STEP_LIMIT = 0.4
 #: N: ε of the full NLP's smooth support mask γ/(γ + ε) in N_S (spatial arms; a mode gives it exactly)
 MASK_FORCE = 1e-2
-#: SQP iterations per mode-fixed solve, by Robot.planar. The paper's first waypoint takes 21
-#: (at 15 it fell to IPOPT). Valkyrie's solves converge in 2-12, and a waypoint past its
-#: reach failed 4 modes x 30: at 15, 25 wide goals took 10.2 s instead of 25.9, the same plans.
+#: SQP iterations per mode-fixed solve, by Robot.planar: the paper's first waypoint needs 21;
+#: Valkyrie's solves converge in 2-12, and a lower cap ends sooner the solves past its reach,
+#: which fail in every mode whatever the cap (BENCHMARKS.md, Planner)
 MAX_ITER = {True: 30, False: 15}
 SOLVERS = ("sqp", "ipopt")
 BALANCES = ("none", "uniform")
@@ -154,10 +148,30 @@ def silenced_stdout():
         os.close(saved)
 
 
+@dataclass(frozen=True)
+class _Symbols:
+    """The symbols every block of rows is written in: x's and p's parts, and the kinematics at q = θ_k + δθ."""
+
+    x: ca.SX
+    p: ca.SX
+    dtheta: ca.SX
+    gamma_s: ca.SX  # γ̃
+    gamma: ca.SX  # N
+    own: ca.SX  # ψ
+    slack: ca.SX  # N·m
+    theta: ca.SX
+    p_des: ca.SX
+    w_slack: ca.SX
+    mask_given: ca.SX
+    fixed: ca.SX
+    reference: ca.SX
+    kin: Kinematics
+
+
 class ContactNLP:
     """One waypoint's NLP, built once per (robot, scene, options) and solved many times.
 
-    `grasp` is the hold the grasp rows keep (planner.grasp.Grasp, the world's): spatial
+    `grasp` is the hold the grasp rows keep (planner.model.Grasp, the world's): spatial
     arms need it; the planar hold keeps the scene's bar length.
     """
 
@@ -180,79 +194,21 @@ class ContactNLP:
         n, nc = robot.nq, len(self.candidates)
         self.n, self.nc = n, nc
         self.layout = Layout(n, nc, scene.object_mass * float(-scene.gravity[2]), sum(c.extra for c in self.candidates))
-        lay = self.layout
+        self.params_layout = Params(n, nc, len(self.reference), terminal)
 
-        x = ca.SX.sym("x", lay.size)
-        p = ca.SX.sym("p", self._param_count())
-        dtheta, gamma_s, own, slack_s = x[lay.dtheta], x[lay.gamma], x[lay.own], x[lay.slack]
-        theta, p_des, w_slack = p[:n], p[n : n + 2], p[n + 2]
-        mask_given, fixed = p[n + 3 : n + 3 + nc], p[n + 3 + nc]
-        reference = p[n + 4 + nc : n + 4 + nc + len(self.reference)]
-        gamma = lay.force_scale * gamma_s
-        slack = SLACK_SCALE * slack_s
-        q = theta + dtheta
-        kin = Kinematics(robot, q)
-
+        sym = self._symbols()
         cons = Constraint()
-        grasp_rows(robot, kin, self.chains, reference, cons)
-        geos = contact_rows(kin, self.candidates, cons, own)
-        phi = ca.vertcat(*[g.phi for g in geos])
-        cons.add(slack - ca.dot(gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
-
-        hands = [kin.frame(c.palm).p for c in self.chains]
-        center = (hands[0] + hands[1]) / 2
-        h_c = statics.hand_wrenches(hands, center, scene.object_wrench)
-        on_robot = statics.on_robot(hands, h_c)
-        supports = [(geo.axis_point, geo.force(gamma[k]), ca.DM.zeros(3)) for k, geo in enumerate(geos)]
-        zmp = statics.zmp(kin.com(), robot.mass, scene.gravity, on_robot + supports)
-        zmp_err = zmp - ca.DM(scene.zmp_desired)
-        cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
-        wall_rows(robot, scene, kin, self.chains, cons)
-
-        if options.torque_limits and self.planar:
-            tau_s = 0
-            for k, (c, geo) in enumerate(zip(self.candidates, geos)):
-                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(gamma[k]))
-            tau_h = 0
-            for i, chain in enumerate(self.chains):
-                tau_h = tau_h + kin.jacobian(chain.palm_joint, hands[i]).T @ h_c[i]
-            margin = ca.sqrt(ca.sumsqr(tau_h) + 1e-12)
-            limit = robot.effort_limit
-            for j in range(n):
-                name = f"torque limit {robot.joint_names[j]}"
-                cons.add(tau_s[j] + margin, -ca.inf, limit[j], name)
-                cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
-        elif options.torque_limits:
-            mask = fixed * mask_given + (1 - fixed) * gamma / (gamma + MASK_FORCE)
-            tau = eq10(kin, robot, self.chains, self.candidates, geos, gamma, h_c, mask, scene.gravity)["tau"]
-            for j in range(n):
-                cons.add(tau[j] / robot.effort_limit[j], -1.0, 1.0, f"torque limit {robot.joint_names[j]}")
-
+        geos, phi = self._grasp_and_contact_rows(sym, cons)
+        hands, center, h_c = self._hands(sym)
+        self._zmp_row(sym, geos, hands, h_c, cons)
+        wall_rows(robot, scene, sym.kin, self.chains, cons)
+        self._torque_rows(sym, geos, hands, h_c, cons)
         # the bar's rows last: every row before them is the same in the waypoint and the
-        # terminal NLP, so a solution of one warm-starts the other row for row (planner.modes)
-        obj_err = self._object_error(p_des, center)
-        if terminal:
-            tail = n + 4 + nc + len(self.reference)
-            w_object, w_motion, radius, bar_step = (p[tail + i] for i in range(4))
-            cons.add(radius**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "the bar no farther from the goal")
-            before = Kinematics(robot, theta)
-            center_before = (before.frame(self.chains[0].palm).p + before.frame(self.chains[1].palm).p) / 2
-            moved = center[:2] - center_before[:2] if self.planar else center - center_before
-            cons.add(bar_step**2 - ca.sumsqr(moved), 0.0, ca.inf, "the bar's step")
-        else:
-            w_object, w_motion = scene.weights.object, scene.weights.motion
-            cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
+        # terminal NLP, so a solution of one warm-starts the other row for row (planner.nlp.modes)
+        obj_err, w_object, w_motion = self._bar_rows(sym, center, cons)
+        cost = self._cost(sym, obj_err, w_object, w_motion, hands)
 
-        w = scene.weights
-        cost = w_object * ca.sumsqr(obj_err) + w_motion * ca.sumsqr(dtheta) + w_slack * slack + w.force * ca.sumsqr(gamma_s)
-        if options.balance == "uniform":
-            left = sum(gamma_s[k] for k in self.chains[0].candidates)
-            right = sum(gamma_s[k] for k in self.chains[1].candidates)
-            cost = cost + w.balance * (left - right) ** 2
-        if w.axis > 0:
-            # the bar's ends' offset from a level, lateral bar about its centre: a tilt θ moves each by (L/2) sin θ
-            cost = cost + w.axis * ca.sumsqr(ca.cross(ca.DM([1.0, 0.0, 0.0]), (hands[1] - hands[0]) / 2))
-
+        x, p = sym.x, sym.p
         self.x, self.p = x, p
         self.f = cost
         self.g = ca.vertcat(*cons.rows)
@@ -261,7 +217,7 @@ class ContactNLP:
         self.row_names = cons.names
         self.phi_rows = np.array([cons.names.index(f"phi {c.name}") for c in self.candidates])
         self.complementarity_row = cons.names.index("complementarity s - gamma.phi")
-        #: rows a support force relaxes: the ZMP circle and the torque limits (planner.modes)
+        #: rows a support force relaxes: the ZMP circle and the torque limits (planner.nlp.modes)
         self.relaxable_rows = np.array([i for i, r in enumerate(cons.names) if r.startswith(("ZMP", "torque limit"))], int)
         self.phi_fun = ca.Function("phi", [x, p], [phi])
         self.g_fun = ca.Function("g", [x, p], [self.g])
@@ -270,8 +226,108 @@ class ContactNLP:
         self._derivatives = None
         self._solver = self._make_solver(options.solver)
 
-    def _param_count(self) -> int:
-        return self.n + 2 + 1 + self.nc + 1 + len(self.reference) + (4 if self.terminal else 0)
+    def _symbols(self) -> _Symbols:
+        lay, par = self.layout, self.params_layout
+        x = ca.SX.sym("x", lay.size)
+        p = ca.SX.sym("p", par.size)
+        gamma_s, theta, dtheta = x[lay.gamma], p[par.theta], x[lay.dtheta]
+        return _Symbols(
+            x=x,
+            p=p,
+            dtheta=dtheta,
+            gamma_s=gamma_s,
+            gamma=lay.force_scale * gamma_s,
+            own=x[lay.own],
+            slack=SLACK_SCALE * x[lay.slack],
+            theta=theta,
+            p_des=p[par.desired],
+            w_slack=p[par.w_slack],
+            mask_given=p[par.mask],
+            fixed=p[par.fixed],
+            reference=p[par.grasp],
+            kin=Kinematics(self.robot, theta + dtheta),
+        )
+
+    def _grasp_and_contact_rows(self, sym: _Symbols, cons: Constraint) -> tuple[list, ca.SX]:
+        """g(q) = 0 (the grasp); φ ≥ 0 and the contact rows (Eq. 5); s − γᵀφ ≥ 0 (Eqs. 5-6). Returns (geometries, φ)."""
+        grasp_rows(self.robot, sym.kin, self.chains, sym.reference, cons)
+        geos = contact_rows(sym.kin, self.candidates, cons, sym.own)
+        phi = ca.vertcat(*[g.phi for g in geos])
+        cons.add(sym.slack - ca.dot(sym.gamma, phi), 0.0, ca.inf, "complementarity s - gamma.phi")
+        return geos, phi
+
+    def _hands(self, sym: _Symbols) -> tuple[list, ca.SX, list]:
+        """The palms, the bar's centre between them, and h_C, the bar's wrench shared between the hands (Eq. 3)."""
+        hands = [sym.kin.frame(c.palm).p for c in self.chains]
+        center = (hands[0] + hands[1]) / 2
+        return hands, center, statics.hand_wrenches(hands, center, self.scene.object_wrench)
+
+    def _zmp_row(self, sym: _Symbols, geos, hands, h_c, cons: Constraint) -> None:
+        """r_s² − ‖p_R^d − p_R‖² ≥ 0, with r_s less the planning margin (Eqs. 1-4)."""
+        robot, scene = self.robot, self.scene
+        on_robot = statics.on_robot(hands, h_c)
+        supports = [(geo.axis_point, geo.force(sym.gamma[k]), ca.DM.zeros(3)) for k, geo in enumerate(geos)]
+        zmp = statics.zmp(sym.kin.com(), robot.mass, scene.gravity, on_robot + supports)
+        zmp_err = zmp - ca.DM(scene.zmp_desired)
+        cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
+
+    def _torque_rows(self, sym: _Symbols, geos, hands, h_c, cons: Constraint) -> None:
+        """The effort limits on Eq. 10's τ: conservative for the planar arms, exact for spatial ones (module docstring)."""
+        robot, kin, gamma = self.robot, sym.kin, sym.gamma
+        if not self.options.torque_limits:
+            return
+        if self.planar:
+            tau_s = 0
+            for k, (c, geo) in enumerate(zip(self.candidates, geos)):
+                tau_s = tau_s + kin.jacobian(c.joint, geo.axis_point)[:3, :].T @ (-geo.force(gamma[k]))
+            tau_h = 0
+            for i, chain in enumerate(self.chains):
+                tau_h = tau_h + kin.jacobian(chain.palm_joint, hands[i]).T @ h_c[i]
+            margin = ca.sqrt(ca.sumsqr(tau_h) + 1e-12)
+            limit = robot.effort_limit
+            for j in range(self.n):
+                name = f"torque limit {robot.joint_names[j]}"
+                cons.add(tau_s[j] + margin, -ca.inf, limit[j], name)
+                cons.add(tau_s[j] - margin, -limit[j], ca.inf, name)
+            return
+        mask = sym.fixed * sym.mask_given + (1 - sym.fixed) * gamma / (gamma + MASK_FORCE)
+        tau = eq10_symbolic(kin, robot, self.chains, self.candidates, geos, gamma, h_c, mask, self.scene.gravity)["tau"]
+        for j in range(self.n):
+            cons.add(tau[j] / robot.effort_limit[j], -1.0, 1.0, f"torque limit {robot.joint_names[j]}")
+
+    def _bar_rows(self, sym: _Symbols, center, cons: Constraint) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """r_o's row (a waypoint), or the terminal NLP's two (module docstring). Returns (p_o^d − p_o, w_o, w_m)."""
+        robot, scene = self.robot, self.scene
+        obj_err = self._object_error(sym.p_des, center)
+        if not self.terminal:
+            cons.add(scene.object_tolerance**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "object within r_o")
+            return obj_err, scene.weights.object, scene.weights.motion
+        w_object, w_motion, radius, bar_step = (sym.p[i] for i in range(*self.params_layout.tail.indices(sym.p.numel())))
+        cons.add(radius**2 - ca.sumsqr(obj_err), 0.0, ca.inf, "the bar no farther from the goal")
+        before = Kinematics(robot, sym.theta)
+        center_before = (before.frame(self.chains[0].palm).p + before.frame(self.chains[1].palm).p) / 2
+        moved = center[:2] - center_before[:2] if self.planar else center - center_before
+        cons.add(bar_step**2 - ca.sumsqr(moved), 0.0, ca.inf, "the bar's step")
+        return obj_err, w_object, w_motion
+
+    def _cost(self, sym: _Symbols, obj_err, w_object, w_motion, hands) -> ca.SX:
+        """Eq. 6's cost, and ours: least force, the balance between the arms, the bar level (module docstring)."""
+        w, gamma_s = self.scene.weights, sym.gamma_s
+        cost = w_object * ca.sumsqr(obj_err) + w_motion * ca.sumsqr(sym.dtheta) + sym.w_slack * sym.slack
+        cost = cost + w.force * ca.sumsqr(gamma_s)
+        if self.options.balance == "uniform":
+            left = sum(gamma_s[k] for k in self.chains[0].candidates)
+            right = sum(gamma_s[k] for k in self.chains[1].candidates)
+            cost = cost + w.balance * (left - right) ** 2
+        if w.axis > 0:
+            # the bar's ends' offset from a level, lateral bar about its centre: a tilt θ moves each by (L/2) sin θ
+            cost = cost + w.axis * ca.sumsqr(ca.cross(ca.DM([1.0, 0.0, 0.0]), (hands[1] - hands[0]) / 2))
+        return cost
+
+    def reset(self) -> None:
+        """A new solver instance: qpOASES hot-starts every QP from the last one it solved, so the
+        next solve is then the one a newly built NLP would make, whatever was solved before."""
+        self._solver = self._make_solver(self.options.solver)
 
     def _object_error(self, p_des, center):
         """p_o^d − p_o: in the arm plane (planar), or in 3-D at the scene's working height."""
@@ -307,7 +363,9 @@ class ContactNLP:
         terminal = Terminal(0.0, 0.0, 1.0, 1.0) if self.terminal else None  # φ does not depend on them
         return np.asarray(self.phi_fun(x, self.params(theta, np.zeros(2), terminal=terminal))).ravel()
 
-    def rows(self, x: np.ndarray, theta: np.ndarray, p_des: np.ndarray, mode: Mode | None = None, terminal=None) -> np.ndarray:
+    def rows(
+        self, x: np.ndarray, theta: np.ndarray, p_des: np.ndarray, mode: ContactMode | None = None, terminal=None
+    ) -> np.ndarray:
         """g(x) at θ_k = theta: every row's value (a warm start reads φ from it)."""
         return np.asarray(self.g_fun(x, self.params(theta, p_des, terminal=terminal, mode=mode))).ravel()
 
@@ -337,7 +395,7 @@ class ContactNLP:
     def _make_sqp(self, opts: dict):
         if self._derivatives is None:
             plain = ca.nlpsol("sqp", "sqpmethod", self.nlp, opts)
-            # the derivatives SQP evaluates every iteration, as C (planner.compiled)
+            # the derivatives SQP evaluates every iteration, as C (planner.nlp.compiled)
             name = "terminal_nlp" if self.terminal else "waypoint_nlp"
             self._derivatives = compiled([plain.get_function("nlp_hess_l"), plain.get_function("nlp_jac_fg")], name)
         hess, jac = self._derivatives
@@ -349,19 +407,15 @@ class ContactNLP:
         p_des: np.ndarray,
         w_slack: float | None = None,
         terminal: Terminal | None = None,
-        mode: Mode | None = None,
+        mode: ContactMode | None = None,
     ) -> np.ndarray:
-        """p = [θ_k, p_o^d (the goal g, terminal), w3, m, μ, grasp reference] (+ [w_o, w_m, ρ, d], terminal).
-
-        m is the mode's mask (1: active) and μ = 1 with a mode; without one (the full
-        NLP) μ = 0 and N_S takes the smooth mask.
-        """
+        """p for θ_k = theta and p_o^d = p_des (the goal g, terminal): `Params` says what each entry is."""
         w3 = self.scene.weights.slack if w_slack is None else w_slack
         if self.terminal != (terminal is not None):
             raise PlanningError("a terminal NLP is solved with its Terminal parameters, a waypoint NLP without")
         tail = [] if terminal is None else [terminal.w_object, terminal.w_motion, terminal.radius, terminal.bar_step]
         mask = np.zeros(self.nc) if mode is None else np.array(mode, dtype=float)
-        return np.concatenate([theta, p_des, [w3], mask, [0.0 if mode is None else 1.0], self.reference, tail])
+        return self.params_layout.pack(theta, p_des, w3, mask, 0.0 if mode is None else 1.0, self.reference, tail)
 
     def solve(
         self,
@@ -370,7 +424,7 @@ class ContactNLP:
         x0: np.ndarray | None = None,
         multipliers: tuple[np.ndarray, np.ndarray] | None = None,
         w_slack: float | None = None,
-        mode: Mode | None = None,
+        mode: ContactMode | None = None,
         terminal: Terminal | None = None,
         step_limit: float = STEP_LIMIT,
     ) -> Solution:

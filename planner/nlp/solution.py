@@ -1,7 +1,7 @@
-"""The waypoint NLP's variable vector and the result of one solve.
+"""The waypoint NLP's variable and parameter vectors, and the result of one solve.
 
-The flat vector is sliced here and nowhere else (`Layout`); a solve comes back as a
-`Solution`, with the physical values already unscaled.
+The flat vectors are sliced here and nowhere else (`Layout` for x, `Params` for p); a
+solve comes back as a `Solution`, with the physical values already unscaled.
 """
 
 from __future__ import annotations
@@ -10,11 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.errors import PlanningError
+
 #: s = SLACK_SCALE · s̃: the slack in N·m, O(1) for the solver at the paper's w3 = 1e6
 SLACK_SCALE = 1e-3
 
 #: one bool per candidate: True pins it touching (φ = 0), False unloaded (γ = 0)
-Mode = tuple[bool, ...]
+ContactMode = tuple[bool, ...]
 
 
 @dataclass(frozen=True)
@@ -23,7 +25,7 @@ class Layout:
 
     γ = force_scale · γ̃ in N, with force_scale = m_o g (the bar's weight), and
     s = SLACK_SCALE · s̃ in N·m. ψ are the candidates' own variables: a round port's
-    rim angle per forearm (planner.rim); the paper's edges have none.
+    rim angle per forearm (planner.physics.rim); the paper's edges have none.
     """
 
     n: int  # joints
@@ -75,6 +77,63 @@ class Layout:
 
 
 @dataclass(frozen=True)
+class Params:
+    """p = [θ_k (n, rad), p_o^d (2, m), w3, m (k), μ, the grasp's reference (r)] (+ [w_o, w_m, ρ, d], terminal).
+
+    m is the contact mode's mask (1: active) and μ = 1 when a mode is given; without one
+    (the full NLP) μ = 0 and N_S takes the smooth mask. The reference is the hold the grasp
+    rows keep (planner.model.Grasp.reference). The terminal NLP's tail: its weights w_o
+    (m⁻²) and w_m (rad⁻²), the radius ρ (m) it stays within and the bar's step d (m).
+    """
+
+    n: int  # joints
+    k: int  # contact candidates
+    reference: int  # the grasp reference's length
+    terminal: bool = False
+
+    @property
+    def size(self) -> int:
+        return self.n + 2 + 1 + self.k + 1 + self.reference + (4 if self.terminal else 0)
+
+    @property
+    def theta(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def desired(self) -> slice:
+        return slice(self.n, self.n + 2)
+
+    @property
+    def w_slack(self) -> int:
+        return self.n + 2
+
+    @property
+    def mask(self) -> slice:
+        return slice(self.n + 3, self.n + 3 + self.k)
+
+    @property
+    def fixed(self) -> int:
+        return self.n + 3 + self.k
+
+    @property
+    def grasp(self) -> slice:
+        return slice(self.n + 4 + self.k, self.n + 4 + self.k + self.reference)
+
+    @property
+    def tail(self) -> slice:
+        """[w_o, w_m, ρ, d]: the terminal NLP's own (empty for a waypoint NLP)."""
+        start = self.n + 4 + self.k + self.reference
+        return slice(start, start + (4 if self.terminal else 0))
+
+    def pack(self, theta, desired, w_slack: float, mask, fixed: float, reference, tail=()) -> np.ndarray:
+        """The flat p, in the order above."""
+        out = np.concatenate([theta, desired, [w_slack], mask, [fixed], reference, tail]).astype(float)
+        if len(out) != self.size:
+            raise PlanningError(f"p has {len(out)} entries where its layout has {self.size}: a parameter of the wrong length")
+        return out
+
+
+@dataclass(frozen=True)
 class Solution:
     """One solve of a waypoint's NLP, as qpsolvers' Solution: the primal, the duals and the verdict.
 
@@ -93,7 +152,7 @@ class Solution:
         seconds: solver time, summed likewise.
         mode: the contact mode it was solved in; None for the full NLP.
         stationary: False for a mode's solution kept though the switch rule asked for a
-            mode already tried (planner.modes): feasible and locally optimal for its
+            mode already tried (planner.nlp.modes): feasible and locally optimal for its
             mode, not strongly stationary for the complementarity problem.
     """
 
@@ -108,5 +167,5 @@ class Solution:
     status: str
     iterations: int
     seconds: float
-    mode: Mode | None = None
+    mode: ContactMode | None = None
     stationary: bool = True

@@ -176,11 +176,8 @@ def test_a_busy_gui_port_is_an_error_not_a_move():
 
 
 @pytest.fixture(scope="module")
-def valkyrie():
-    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
-    from planner.world import load_world
-
-    return load_world("valkyrie")
+def valkyrie(valkyrie_world):
+    return valkyrie_world
 
 
 def test_valkyrie_is_drawn_in_its_own_meshes_where_pinocchio_has_it(valkyrie):

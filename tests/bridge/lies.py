@@ -12,8 +12,8 @@ import numpy as np
 from bridge.safety import Guard
 from bridge.sim import SimRobot
 from bridge.verify import VerifiedPlan
-from planner.controller import Controller
-from planner.trajectory import interpolate
+from planner.physics import Controller
+from planner.planning import interpolate
 from planner.world import World
 
 MS = 1_000_000

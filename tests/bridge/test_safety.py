@@ -10,7 +10,7 @@ import pytest
 
 from bridge.safety import Guard, Limits, Rules
 from bridge.verify import Prediction, VerifiedPlan
-from planner.trajectory import interpolate, segment_times, stream_length
+from planner.planning import interpolate, segment_times, stream_length
 from wire.schema import Mode
 
 N, K = 8, 4

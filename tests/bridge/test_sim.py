@@ -3,7 +3,7 @@ import pytest
 
 from bridge.errors import BridgeError
 from bridge.sim import SimRobot
-from planner.controller import Controller
+from planner.physics import Controller
 
 
 def _run(planner, paper_plan, **kw):

@@ -4,37 +4,34 @@ import msgspec
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.valkyrie
+
 pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
 
 from bridge.sim import SimRobot  # noqa: E402
 from bridge.verify import PlanRefused, Verifier  # noqa: E402
-from planner.controller import Controller  # noqa: E402
 from planner.nlp import Options  # noqa: E402
-from planner.plan import Planner  # noqa: E402
-from planner.trajectory import interpolate, stream_length, stream_phase  # noqa: E402
-from planner.world import load_world  # noqa: E402
+from planner.physics import Controller  # noqa: E402
+from planner.planning import Planner, interpolate, stream_length, stream_phase  # noqa: E402
 from planner_service.config import PlannerConfig  # noqa: E402
 from planner_service.service import preview  # noqa: E402
 from tests.bridge.lies import assert_tipping_lies_refused, stream_with_lies  # noqa: E402
+from tests.planners import fresh  # noqa: E402
 from wire import schema  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def valkyrie():
-    return Planner(load_world("valkyrie"), Options(solver="sqp"))
-
-
-@pytest.fixture(scope="module")
-def goal_plan(valkyrie):
+def goal_plan(valkyrie_planner):
     """A plan to a goal 10 cm forward and 5 cm to the right: path and settle, leaning on the rims."""
+    valkyrie = fresh(valkyrie_planner)
     plan = valkyrie.plan_goal(valkyrie.scene.object_start + [0.05, 0.10])
     assert plan.feasible and max(w.gamma.max() for w in plan.waypoints) > 1.0
     return plan
 
 
 @pytest.fixture(scope="module")
-def genuine(valkyrie, goal_plan):
-    return preview("v1", 1, goal_plan, np.zeros(len(valkyrie.candidates)), valkyrie, PlannerConfig())
+def genuine(valkyrie_planner, goal_plan):
+    return preview("v1", 1, goal_plan, np.zeros(len(valkyrie_planner.candidates)), valkyrie_planner, PlannerConfig())
 
 
 def test_the_simulated_robot_reads_the_planned_rim_forces_back(valkyrie, goal_plan):

@@ -5,17 +5,19 @@ import numpy as np
 import pytest
 
 from bridge.verify import PlanRefused, Verifier
-from planner.controller import Controller
-from planner.trajectory import interpolate, stream_length, stream_phase
+from planner.physics import Controller
+from planner.planning import interpolate, stream_length, stream_phase
 from planner_service.config import PlannerConfig
 from planner_service.service import preview
 from tests.bridge.lies import assert_tipping_lies_refused, stream_with_lies
+from tests.planners import fresh
 from wire import schema
 
 
 @pytest.fixture(scope="module")
-def genuine(planner):
+def genuine(paper_planner):
     """The paper path as the planner service sends it: from the initial grasp, in no support."""
+    planner = fresh(paper_planner)
     plan = planner.plan()
     return preview("p1", 1, plan, np.zeros(len(planner.candidates)), planner, PlannerConfig())
 
@@ -99,6 +101,7 @@ def test_a_plan_for_another_robot_or_not_feasible_is_refused(genuine, verifier):
     assert _refused(verifier, msgspec.structs.replace(genuine, feasible=False)).rule == "plan-infeasible"
 
 
+@pytest.mark.slow  # ~3 s: a whole stream through the Guard
 def test_a_command_within_the_tolerances_that_would_tip_the_robot_is_refused(genuine, verifier, world):
     """0.015 rad on the left shoulder lifts its forearm off the rim; 0.91 τ − 0.95 N·m unloads both:
     on the path, within the torque's tolerance, under the velocity limit, and the ZMP 1-40 mm

@@ -1,6 +1,6 @@
 """Valkyrie's scene (assets/scenes/valkyrie.toml), planned in 3D and checked from plan.json's numbers with Pinocchio.
 
-The first run compiles the 3D NLPs' derivatives (~3 min each on two cores; planner.compiled caches them).
+The first run compiles the 3D NLPs' derivatives (~3 min each on two cores; planner.nlp.compiled caches them).
 """
 
 import dataclasses
@@ -11,12 +11,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import statics, torque
-from planner.contact import ACTIVE_FORCE
 from planner.errors import SceneError
-from planner.nlp import Options
-from planner.plan import Phase, Planner
+from planner.physics import ACTIVE_FORCE, statics, torque
+from planner.planning import Phase
 from planner.report import plan_document
+from tests.planners import fresh
+
+pytestmark = pytest.mark.valkyrie
 
 pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
 
@@ -25,13 +26,9 @@ from planner.world import load_world  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def valkyrie():
-    return Planner(load_world("valkyrie"), Options(solver="sqp"))
-
-
-@pytest.fixture(scope="module")
-def path_doc(valkyrie):
-    return plan_document(valkyrie.world, valkyrie.options, valkyrie.plan())
+def path_doc(valkyrie_planner):
+    planner = fresh(valkyrie_planner)
+    return plan_document(planner.world, planner.options, planner.plan())
 
 
 def _dist(a, b):
@@ -147,9 +144,9 @@ def test_a_goal_within_reach_is_reached(valkyrie):
     assert max(w.gamma.max() for w in plan.waypoints) > 1.0  # it leans to get there
 
 
-def test_the_40_cm_goal_ends_at_its_closest_point_with_the_limit_named():
+def test_the_40_cm_goal_ends_at_its_closest_point_with_the_limit_named(valkyrie):
     """As `glovebox plan --goal 0 0.8` plans it: a planner fresh from start-up."""
-    planner = Planner(load_world("valkyrie"), Options(solver="sqp"))
+    planner = valkyrie
     plan = planner.plan_goal(planner.scene.object_start + [0.0, 0.40])
     assert plan.feasible and not plan.reached
     assert 0.23 <= plan.final_error <= 0.26 and 0.54 <= plan.closest[1] <= 0.57  # ~15 cm of the 40

@@ -143,6 +143,7 @@ def test_report_summarises_the_motion(recorded, tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow  # ~6 s: a recorder process killed and read back
 def test_a_recorder_killed_by_sigkill_leaves_a_readable_file(tmp_path):
     stack = Stack(tmp_path, segment_time=0.4)
     try:

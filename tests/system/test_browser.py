@@ -171,11 +171,8 @@ def _flow(page, stack: Stack, world) -> None:
 
 
 @pytest.fixture
-def valkyrie():
-    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
-    from planner.world import load_world
-
-    return load_world("valkyrie")
+def valkyrie(valkyrie_world):
+    return valkyrie_world
 
 
 #: links of Valkyrie whose visual meshes the page must receive: the arms, the hands, the body, the legs

@@ -15,11 +15,8 @@ from wire import schema
 
 
 @pytest.fixture(scope="module")
-def valkyrie():
-    pytest.importorskip("rtbdata", reason="Valkyrie's URDF comes with the optional extra: pip install '.[valkyrie]'")
-    from planner.world import load_world
-
-    return load_world("valkyrie")
+def valkyrie(valkyrie_world):
+    return valkyrie_world
 
 
 def test_a_plan_that_leans_only_at_its_waypoints_is_refused_over_the_bus_and_nothing_moves(tmp_path, valkyrie):
@@ -27,7 +24,7 @@ def test_a_plan_that_leans_only_at_its_waypoints_is_refused_over_the_bus_and_not
     but the forearms reach their rims only at the waypoint that loads them, and between the two
     the bar's weight is on no rim. The bridge re-derives the stream and refuses it by `zmp-between`."""
     from planner.nlp import Options
-    from planner.plan import Planner
+    from planner.planning import Planner
     from planner_service.config import PlannerConfig
     from planner_service.service import preview
 

@@ -1,0 +1,118 @@
+"""The null-space controller at the control rate: Eq. 10 at any configuration.
+
+Between two planned waypoints the stream interpolates q and γ; this gives the
+torque there, from Pinocchio's kinematics and numpy, in a few hundred microseconds.
+The plan's own waypoints are evaluated with the same functions (planner.physics.check).
+
+    τ = τ_g + τ_S + N_S τ_h
+
+τ_g is the arms' own weight (Pinocchio's generalised gravity): zero for the paper's
+planar arms, whose joints all turn about the vertical; for Valkyrie's 10-11 N·m at
+the shoulders and 6.8 N·m at the elbows at the start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.model import Robot, joint_axis
+from planner.physics import statics, torque
+from planner.physics.contact import ACTIVE_FORCE, ContactGeometry
+from planner.scene import Scene
+
+
+@dataclass(frozen=True)
+class Support:
+    """One candidate at one configuration: its geometry, force and point Jacobian.
+
+    Attributes:
+        geometry: where the link stands against its edge or rim (Eq. 5).
+        force: (3,) N, on the robot (Eq. 8).
+        jacobian: (3, n), translational, at the support point (the link's surface point nearest
+            its edge or rim: Eq. 9's, which N_S of a 7-DOF arm depends on).
+    """
+
+    geometry: ContactGeometry
+    force: np.ndarray
+    jacobian: np.ndarray
+
+
+def supports(robot: Robot, data: pin.Data, candidates, gamma: np.ndarray) -> list[Support]:
+    """Every candidate's Support; needs forwardKinematics and computeJointJacobians on data."""
+    out = []
+    for c, g in zip(candidates, gamma):
+        M = data.oMi[c.joint]
+        geo = c.geometry(M.rotation, M.translation, M.rotation @ joint_axis(robot.model.joints[c.joint]))
+        J = robot.point_jacobian(data, c.joint, geo.point)
+        out.append(Support(geo, np.asarray(geo.force(float(g)), dtype=float), J))
+    return out
+
+
+def hand_points(robot: Robot, scene: Scene, data: pin.Data) -> list[np.ndarray]:
+    """Where each arm's palm frame holds the bar; needs framesForwardKinematics on data."""
+    return [np.array(data.oMf[robot.frame_id(arm.palm)].translation) for arm in scene.arms]
+
+
+def hand_jacobians(robot: Robot, scene: Scene, data: pin.Data) -> list[np.ndarray]:
+    return [pin.getFrameJacobian(robot.model, data, robot.frame_id(a.palm), pin.LOCAL_WORLD_ALIGNED) for a in scene.arms]
+
+
+def gravity_torque(robot: Robot, scene: Scene, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """τ_g (N·m): what holds the arms against the scene's gravity (Pinocchio's generalised gravity)."""
+    if not np.array_equal(robot.model.gravity.linear, scene.gravity):
+        robot.model.gravity.linear = np.asarray(scene.gravity, dtype=float)
+    return np.array(pin.computeGeneralizedGravity(robot.model, data, np.asarray(q, dtype=float)))
+
+
+def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray], q):
+    """Eqs. 7-11 with gravity: (τ, τ_S, τ_h, N_S, τ_g) with τ = τ_g + τ_S + N_S τ_h.
+
+    `jacobians` and `forces` are each candidate's 3×n point Jacobian and force on
+    the robot; those with γ above ACTIVE_FORCE span N_S. Needs computeJointJacobians
+    and framesForwardKinematics on data.
+    """
+    tau_s = torque.support_torque(jacobians, forces, robot.nq)
+    tau_h = torque.object_torque(hand_jacobians(robot, scene, data), h_c)
+    N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
+    tau_g = gravity_torque(robot, scene, data, q)
+    return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S, tau_g
+
+
+class Controller:
+    """τ(q, γ) by Eq. 10 for one robot, scene and candidate set; owns its Pinocchio data."""
+
+    def __init__(self, robot: Robot, scene: Scene, candidates):
+        self.robot, self.scene, self.candidates = robot, scene, list(candidates)
+        self.data = robot.model.createData()
+
+    def __call__(self, q: np.ndarray, gamma: np.ndarray) -> np.ndarray:
+        return self._eq10(q, gamma)[0]
+
+    def with_reading(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(τ, G): Eq. 10's τ at (q, γ), and Eq. 10 read backwards there.
+
+        G (k × n, N per N·m) is the change of the loaded supports' γ that a change δτ of
+        the torque pushes them with at this q, δγ_S = A⁺ δτ (torque.push_matrix), with
+        zero rows for the supports γ does not load: exact for τ itself, since
+        τ − τ_g − N_S τ_h = τ_S = A γ_S.
+        """
+        tau, sup = self._eq10(q, gamma)
+        G = np.zeros((len(sup), self.robot.nq))
+        loaded = [k for k, g in enumerate(gamma) if g > ACTIVE_FORCE]
+        if loaded:
+            A = torque.push_matrix([sup[k].jacobian for k in loaded], [sup[k].geometry.force(1.0) for k in loaded], self.robot.nq)
+            G[loaded] = np.linalg.pinv(A, rcond=1e-10)
+        return tau, G
+
+    def _eq10(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, list[Support]]:
+        model, data = self.robot.model, self.data
+        pin.framesForwardKinematics(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        hands = hand_points(self.robot, self.scene, data)
+        h_c = statics.hand_wrenches(hands, (hands[0] + hands[1]) / 2, self.scene.object_wrench)
+        sup = supports(self.robot, data, self.candidates, gamma)
+        tau = eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c, q)[0]
+        return tau, sup
