@@ -94,6 +94,7 @@ class Bridge:
         self.state_seq = 0
         self.log = Log("bridge")
         self.refusal_said = Bucket(per_s=5.0, burst=10)
+        self.clamp_said = Bucket(per_s=1.0, burst=1)
         self.events = threading.Event()  # a mode change: publish state now
         self.measured: Measurement | None = None
         self._stats = np.zeros((200_000 if cfg.stats else 0, 4), dtype=np.int64)
@@ -156,8 +157,10 @@ class Bridge:
         if not d.accepted:
             self.log(f"rejected {d.reason}")
             return
-        if d.clamped:
-            self.log(f"cmd seq {msg.seq}: torque clamped to the effort limits on {', '.join(d.clamped)}")
+        if d.clamped and (before := self.clamp_said.take()) is not None:
+            # once a second: a stream over a limit is clamped on every command, and a line each would flood the log
+            more = f" (and {before} more clamped commands since the last such line)" if before else ""
+            self.log(f"cmd seq {msg.seq}: torque clamped to the effort limits on {', '.join(d.clamped)}{more}")
         if d.final:
             self.status(f"plan {msg.plan_id} executed to its last waypoint")
             self.events.set()

@@ -5,20 +5,24 @@ Each step is a static equilibrium:
 - the bar hangs in the hands with its true mass, which may differ from the planned
   one, split between the hands by W_C⁺ (Eqs. 3-4);
 - the support forces are what the commanded torques push the touching links onto
-  their edges (or rims) with, read through Eq. 10 backwards:
+  their edges (or rims) with, by the arms' statics: whatever the joints do not spend
+  on the arms' weight and the bar is carried by frictionless normal forces at the
+  touching supports, or squeezes the bar between the hands,
 
-      τ − τ_g − N_S τ_h = J_Sᵀ f_S,  f_S ≥ 0 along each contact's normal,
+      τ − τ_g − τ_h = Σ_k J_kᵀ (−n_k) γ_k + B z,   γ ≥ 0, z free,
 
-  solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge or rim,
-  with N_S taken over those that end up loaded; a torque that is exactly τ_g + τ_h
-  (S = ∅) loads no support, touched or not. τ_g, the arms' own weight, is zero for
-  the planar arms; a rim's contact point is found from q (planner.physics.rim.nearest).
+  solved by NNLS over the candidates within CONTACT_TOLERANCE of their edge or rim
+  (z as z⁺ − z⁻), B the torque of an internal wrench of the hands on the bar
+  (torque.squeeze_matrix); a torque that is exactly τ_g + τ_h loads no support.
+  τ_g, the arms' own weight, is zero for the planar arms; a rim's contact point is
+  found from q (planner.physics.rim.nearest).
 
-Rigid quasi-static contact is statically indeterminate; this closure is the paper's
-own controller model, so a nominal run reproduces the plan and any divergence comes
-from the perturbations (the bar's mass, sensor noise). The measured ZMP and FZMP then
-follow from Eqs. 1-2 with those forces. Noise is added to what is reported, never to
-the physics.
+This is the statics of a robot standing still, with no term of the planner's
+controller in it (no N_S): a torque the planner streams is read as what it would
+press on the rims, whatever law made it. Rigid quasi-static contact is statically
+indeterminate where supports are redundant; the smallest set of touching supports
+that explains τ exactly is taken. The measured ZMP and FZMP then follow from Eqs. 1-2
+with those forces. Noise is added to what is reported, never to the physics.
 """
 
 from __future__ import annotations
@@ -97,38 +101,29 @@ class SimRobot:
         pushed = self.tau - controller.gravity_torque(self.robot, self.scene, data, self.q)
         scale = EXACT * (1.0 + np.linalg.norm(self.tau))
         if np.linalg.norm(pushed - tau_h) <= scale:
-            # τ = τ_g + τ_h: Eq. 10 with no support at all, as the controller commands before
-            # the first contact. A touching link then carries nothing; N_S over it would have
-            # its edge take the part of the bar's load along its normal, (J_Sᵀ)⁺τ_h
+            # τ = τ_g + τ_h: the arms hold the bar alone, as before the first contact; a touching link carries nothing
             return gamma, unit, points, h_c
         touching = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
-        # the smallest set of touching supports that reads τ as Eq. 10 exactly: a link that
-        # touches but that the torque does not push carries nothing (N_S over it would hand it
-        # part of the bar's load: 206 N on Valkyrie's left rim where the plan has 0)
+        B = torque.squeeze_matrix(controller.hand_jacobians(self.robot, self.scene, data), points)
+        # the smallest set of touching supports that explains τ exactly: where supports are
+        # redundant (a forearm on both edges of its port), the one the torque does not push carries nothing
         for size in range(1, len(touching) + 1):
             for subset in itertools.combinations(touching, size):
-                g, residual = self._read(unit, list(subset), pushed, tau_h)
+                g, residual = self._read(unit, list(subset), B, pushed - tau_h)
                 if residual <= scale and np.all(g > ACTIVE_FORCE):
                     gamma[list(subset)] = g
                     return gamma, unit, points, h_c
-        loaded = touching
-        for _ in range(len(self.candidates) + 1):  # no exact reading: drop unloaded supports from N_S until the set settles
-            if not loaded:
-                break
-            gamma[:] = 0.0
-            gamma[loaded] = self._read(unit, loaded, pushed, tau_h)[0]
-            still = [k for k in loaded if gamma[k] > ACTIVE_FORCE]
-            if still == loaded:
-                break
-            loaded = still
+        if touching:  # no exact reading (a torque off the plan, a heavier bar): the best over every touching support
+            gamma[touching] = self._read(unit, touching, B, pushed - tau_h)[0]
         return gamma, unit, points, h_c
 
-    def _read(self, unit, subset: list[int], pushed: np.ndarray, tau_h: np.ndarray) -> tuple[np.ndarray, float]:
-        """γ ≥ 0 of the supports in `subset` that best explain τ by Eq. 10, and the residual (N·m)."""
+    def _read(self, unit, subset: list[int], B: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, float]:
+        """γ ≥ 0 of the supports in `subset` that, with a free squeeze z of the bar, best explain
+        `rest` = τ − τ_g − τ_h; and the residual (N·m)."""
         J = [unit[k].jacobian for k in subset]
-        N_S = torque.support_nullspace(J, self.robot.nq)
         A = torque.push_matrix(J, [unit[k].force for k in subset], self.robot.nq)  # unit: built at γ = 1
-        return nnls(A, pushed - N_S @ tau_h)
+        x, residual = nnls(np.hstack([A, B, -B]), rest)
+        return x[: len(subset)], residual
 
     def measure(self) -> Measurement:
         self._alive()

@@ -8,20 +8,24 @@ and derives the rest with its own model (the URDF and the scene, planner.physics
 - the joint limits at every point of the path;
 - the joint velocities along it, at the plan's segment times (planner.planning.stream),
   against the URDF's velocity limits;
-- the supports: γ ≥ 0, loaded only where the link touches its edge or rim (γ·φ ≈ 0),
+- the supports: 0 ≤ γ ≤ the scene's max_support_force, loaded only where the link touches its edge or rim (γ·φ ≈ 0),
   at a point on the link, no link through an edge or rim (φ ≥ 0), and the wall's rules
   (the links on their side of it; a forearm through its round port, on its mesh);
 - the grasp: the palms the bar's length apart (planar arms), or the 6-D weld of the
   start grasp (spatial arms);
-- the torques of Eq. 10 at every point, against the effort limits;
+- the torques at every point, by the arms' statics (τ = τ_g + τ_S + τ_h,
+  planner.physics.controller), against the effort limits; and the plan's own τ at each
+  waypoint, which must be that equilibrium of its γ up to a squeeze of the bar between
+  the hands (`statics`): a torque that leans on a rim with more or less than the plan
+  says, or pushes it tangentially as the paper's Eq. 10 does, is refused;
 - the ZMP of Eqs. 1-4 with those supports, inside r_s (where the bridge faults), at
   every point and between them, where a support whose link does not touch carries
   nothing (planner.planning.between).
 
-What it derives is what it then holds the stream to: the Eq. 10 torque along the
-path, which every command's tau_ff must match; the support to hold with; and Eq. 10
-read backwards there, with which `Predictor` finds what each command would do to the
-ZMP before the robot gets it.
+What it derives is what it then holds the stream to: the equilibrium torque along the
+path, which every command's tau_ff must match; the support to hold with; and the
+statics read backwards there, with which `Predictor` finds what each command would do
+to the ZMP before the robot gets it.
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ FORCE_TOL = 1e-6  # N: a solver's γ ≥ 0 holds to its own tolerance
 COMPLEMENTARITY_TOL = 1e-3  # N·m: γ·φ of a loaded support
 GRASP_TOL = 1e-5  # m
 TORQUE_TOL = 1e-6  # N·m
+STATICS_TOL = 1e-6  # N·m: the plan's τ off the equilibrium of its γ, less any squeeze of the bar
 ZMP_TOL = 1e-9  # m
 #: the bridge's Eq. 10 torque is sampled this many times per segment, and on both sides of
 #: each point where a support engages or lets go (γ crosses ACTIVE_FORCE: N_S switches, and
@@ -189,6 +194,13 @@ class Verifier:
         if np.any(gamma < -FORCE_TOL):
             i, c = np.unravel_index(np.argmin(gamma), gamma.shape)
             raise PlanRefused("support", f"plan {msg.plan_id}, {names[i]}: {self.names[c]} pulls ({gamma[i, c]:.3f} N)")
+        if np.any(gamma > self.scene.max_support_force + FORCE_TOL):
+            i, c = np.unravel_index(np.argmax(gamma), gamma.shape)
+            raise PlanRefused(
+                "support-force",
+                f"plan {msg.plan_id}, {names[i]}: {self.names[c]} carries {gamma[i, c]:.1f} N, over the "
+                f"{self.scene.max_support_force:g} N the scene lets a support carry (max_support_force)",
+            )
         max_zmp = 0.0
         for i, (q, g) in enumerate(zip(path, gamma)):
             ev = self.checker.evaluate(q, g, np.zeros(2))
@@ -196,12 +208,37 @@ class Verifier:
         gap = between(self.checker, path, gamma, self.scene.safe_radius + ZMP_TOL)
         if gap is not None:  # each point holds, but the stream between two of them would fault the bridge
             raise PlanRefused("zmp-between", f"plan {msg.plan_id}: {gap.words(self.scene.safe_radius)}")
+        self._statics(msg, path, gamma, names)  # last: a lie about γ alone is first named by what it breaks
         phases = self._samples(gamma)
         tau, reading = zip(*(self.controller.with_reading(interpolate(path, p), interpolate(gamma, p)) for p in phases))
         return VerifiedPlan(
             msg.plan_id, digest, msg.rate_hz, path, gamma, durations, phases, np.array(tau), np.array(reading),
             float(speed.max()), max_zmp,
         )  # fmt: skip
+
+    def _statics(self, msg: schema.Plan, path: np.ndarray, gamma: np.ndarray, names: list[str]) -> None:
+        """Each waypoint's τ is the equilibrium of its γ: (I − B B⁺)(τ − τ_eq(q, γ)) = 0, B the squeeze's torque.
+
+        What the plan says it streams must hold what it says the rims carry: a squeeze of the
+        bar between the hands is free (it moves no support), anything else is a lie about γ.
+        """
+        n = self.robot.nq
+        for i, w in enumerate(msg.waypoints, start=1):
+            try:
+                tau = schema.unpack(w.tau, n)
+            except Exception as exc:  # a WireError: non-finite values
+                raise PlanRefused("plan-values", f"plan {msg.plan_id}, {names[i]}: {exc}") from None
+            off = tau - self.controller(path[i], gamma[i])
+            B = self.controller.squeeze(path[i])
+            off = off - B @ np.linalg.lstsq(B, off, rcond=None)[0]
+            j = int(np.argmax(np.abs(off)))
+            if abs(off[j]) > STATICS_TOL:
+                raise PlanRefused(
+                    "statics",
+                    f"plan {msg.plan_id}, {names[i]}: its torque does not hold its support forces: "
+                    f"{self.robot.joint_names[j]} {off[j]:+.4f} N·m off the equilibrium of its γ "
+                    f"(τ = τ_g + τ_S + τ_h; the paper's Eq. 10 is not an equilibrium with frictionless rims)",
+                )
 
     @staticmethod
     def _samples(gamma: np.ndarray) -> np.ndarray:

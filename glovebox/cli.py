@@ -23,6 +23,7 @@ from bridge.safety import Rules
 from glovebox.errors import UpError
 from planner.errors import PlannerError
 from planner.nlp import BALANCES, SOLVERS, Options
+from planner.physics import CONTROLLERS
 from planner.scene import DEFAULT_SCENE
 from planner_service.config import CMD_QOS, PlannerConfig
 from planner_service.errors import PlannerServiceError
@@ -72,7 +73,8 @@ def _plan(args) -> int:
 
 
 def _options(args) -> Options:
-    return Options(solver=args.solver, balance=args.balance, torque_limits=not args.no_torque_limits)
+    controller = getattr(args, "controller", Options().controller)  # `plan` alone takes --controller
+    return Options(solver=args.solver, balance=args.balance, torque_limits=not args.no_torque_limits, controller=controller)
 
 
 def _endpoints(args, default: Endpoints) -> Endpoints:
@@ -290,6 +292,13 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("plan", help="plan the scene's path (or a goal) and write plan.json and the paper's figures")
     _solver_args(p)
+    p.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default=Options().controller,
+        help="the torque law of plan.json's tau and of the torque limits: the plan's equilibrium (default), or the "
+        "paper's Eq. 10 (its N_S projects away forces a frictionless rim cannot carry; the bridge refuses such a plan)",
+    )
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument(
         "--goal",

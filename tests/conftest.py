@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from planner.nlp import Options
+from planner.physics import CONTROLLERS
 from planner.planning import Planner
 from planner.report import plan_document
 from planner.world import load_world
@@ -67,9 +68,13 @@ def planner(paper_planner):
     return fresh(paper_planner)
 
 
-@pytest.fixture(scope="session")
-def paper_plan(paper_planner):
-    planner = fresh(paper_planner)
+@pytest.fixture(scope="session", params=CONTROLLERS)
+def paper_plan(request, world):
+    """plan.json of the paper's path, by each torque law: the paper's facts hold with either."""
+    if request.param == "equilibrium":
+        planner = fresh(request.getfixturevalue("paper_planner"))
+    else:
+        planner = Planner(world, Options(solver="sqp", controller=request.param))
     return plan_document(planner.world, planner.options, planner.plan())
 
 

@@ -101,6 +101,21 @@ def grasp_rows(robot: Robot, kin: Kinematics, chains, reference, cons: Constrain
         cons.add(rows[i], 0.0, 0.0, "grasp")
 
 
+def equilibrium_symbolic(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, gravity) -> ca.SX:
+    """The equilibrium of the plan on the casadi chain (planner.physics.controller): τ = τ_g + τ_S + τ_h.
+
+    τ_S = Σ_k J_kᵀ (−f_k) with f_k = γ_k n_k, at the support point (Eq. 9), τ_h = Σ_i J_iᵀ h_Ci
+    with h_C = W_C⁺ h_o (Eq. 7), τ_g the arms' weight.
+    """
+    tau_s = 0
+    for k, (c, geo) in enumerate(zip(candidates, geos)):
+        tau_s = tau_s + kin.jacobian(c.joint, geo.point)[:3, :].T @ (-geo.force(gamma[k]))
+    tau_h = 0
+    for i, chain in enumerate(chains):
+        tau_h = tau_h + kin.jacobian(chain.palm_joint, kin.frame(chain.palm).p).T @ h_c[i]
+    return kin.gravity_torque(gravity) + tau_s + tau_h
+
+
 def eq10_symbolic(kin: Kinematics, robot: Robot, chains, candidates, geos, gamma, h_c, mask, gravity) -> dict:
     """Eqs. 7-11 and gravity on the casadi chain: τ = τ_g + τ_S + N_S τ_h.
 

@@ -15,24 +15,29 @@ when it is given (0: the full NLP, below).
         φ(q, ψ) ≥ 0, contact rows    non-penetration, contact on the link (Eq. 5;
                                      planner.physics.contact, planner.physics.rim)
         γ ≥ 0, s ≥ 0,  s − γᵀφ ≥ 0    relaxed complementarity (Eqs. 5-6)
+        γ ≤ γ_max                     what a port's edge or rim may carry (ours; the scene's max_support_force)
         r_s² − ‖p_R^d − p_R‖² ≥ 0     ZMP in the safe circle (Eqs. 1-4)
         r_o² − ‖p_o^d − p_o‖² ≥ 0     object within tolerance
         θ_min ≤ θ_k + δθ ≤ θ_max     joint limits
         wall: elbows behind it, wrists and hands in front of it
-        torque limits (ours), Eqs. 7-11
+        |τ(q, γ)| ≤ τ_max            the effort limits on the torque streamed, less a margin (ours)
 
 with q = θ_k + δθ. Two robots, one NLP (`Robot.planar`, planner.nlp.constraints):
-- the paper's planar arms: g(q) = (‖p_h2 − p_h1‖² − L²)/2L in the arm plane, p_o its
-  (x, y), and the torque row written conservatively, |τ_S| + ‖τ_h‖ ≤ τ_max: the
-  projector N_S of Eq. 11 does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖;
-- spatial arms (Valkyrie): g(q) the 6-D weld of the grasp frames, p_o^d at the scene's
-  working height (a 3-D error), and Eq. 10 exactly, with gravity:
-      −τ_max ≤ τ_g + τ_S + N_S(m) τ_h ≤ τ_max.
-  The conservative row is infeasible there at once: at the start, holding the 30 kg
-  bar, ‖τ_h‖ = 121 N·m (the shoulder pitch's 65 and the elbows' 54 among it), far
-  above the wrists' 14 N·m. N_S depends on which supports are active: the mode's mask
-  m (a parameter, exact for the mode); the full NLP, which IPOPT solves without a
-  mode, uses the smooth m_k = γ_k / (γ_k + ε), ε = MASK_FORCE.
+- the paper's planar arms: g(q) = (‖p_h2 − p_h1‖² − L²)/2L in the arm plane, and p_o its (x, y);
+- spatial arms (Valkyrie): g(q) the 6-D weld of the grasp frames, and p_o^d at the scene's
+  working height (a 3-D error).
+
+The torque is the one the robot is sent (Options.controller, planner.physics.controller):
+- "equilibrium" (the default): τ = τ_g + τ_S + τ_h, exactly, on both robots. It holds
+  the planned frictionless support forces and the bar, so what the rows bound is what
+  the joints carry;
+- "paper", Eq. 10, τ = τ_g + τ_S + N_S τ_h: on the planar arms written conservatively,
+  |τ_S| + ‖τ_h‖ ≤ τ_max (N_S does not lengthen τ_h, so |(τ_S + N_S τ_h)_j| ≤ |τ_S,j| + ‖τ_h‖),
+  on spatial arms exactly. N_S depends on which supports are active: the mode's mask m
+  (a parameter, exact for the mode); the full NLP, which IPOPT solves without a mode,
+  uses the smooth m_k = γ_k / (γ_k + ε), ε = MASK_FORCE. The conservative row is
+  infeasible on Valkyrie at once: at the start, holding the 30 kg bar, ‖τ_h‖ = 121 N·m,
+  far above the wrists' 14 N·m.
 
 The terminal variant (`terminal=True`, the settle phase and the closest point,
 planner.planning.settle) has the same variables and rows, with p extended by [w_o, w_m, ρ, d]:
@@ -68,9 +73,9 @@ import pinocchio as pin
 from planner.errors import PlanningError
 from planner.model import Grasp, Kinematics, Robot
 from planner.nlp.compiled import compiled
-from planner.nlp.constraints import Constraint, contact_rows, eq10_symbolic, grasp_rows, wall_rows
+from planner.nlp.constraints import Constraint, contact_rows, eq10_symbolic, equilibrium_symbolic, grasp_rows, wall_rows
 from planner.nlp.solution import SLACK_SCALE, ContactMode, Layout, Params, Solution
-from planner.physics import SupportCandidate, arm_chains, statics
+from planner.physics import CONTROLLERS, SupportCandidate, arm_chains, statics
 from planner.scene import Scene
 
 #: casadi 3.8's eigen-clip/eigen-reflect abort mid-solve on this NLP (a failed
@@ -84,6 +89,10 @@ TOL_DUAL = 1e-6
 #: largest joint change in one waypoint (rad): a trust region that keeps every
 #: linearisation near its point, and a physical bound between 5 cm waypoints
 STEP_LIMIT = 0.4
+#: the equilibrium's torque rows keep this share of each effort limit free: the stream interpolates
+#: q and γ linearly between waypoints, and τ(q, γ) is not linear, so a waypoint at its limit
+#: leaves the stream beside it up to 0.2 % over (Valkyrie, measured; tests/planner/test_valkyrie.py)
+TORQUE_MARGIN = 0.01
 #: N: ε of the full NLP's smooth support mask γ/(γ + ε) in N_S (spatial arms; a mode gives it exactly)
 MASK_FORCE = 1e-2
 #: SQP iterations per mode-fixed solve, by Robot.planar: the paper's first waypoint needs 21;
@@ -118,6 +127,8 @@ class Options:
     solver: str = "sqp"
     balance: str = "none"
     torque_limits: bool = True
+    #: the torque the limits bound, the one streamed: "equilibrium" (the plan's statics) or "paper" (Eq. 10)
+    controller: str = "equilibrium"
     #: SQP iterations per mode-fixed solve; None: the robot's (MAX_ITER)
     max_iter: int | None = None
 
@@ -126,6 +137,8 @@ class Options:
             raise PlanningError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.balance not in BALANCES:
             raise PlanningError(f"balance must be one of {BALANCES}, got {self.balance!r}")
+        if self.controller not in CONTROLLERS:
+            raise PlanningError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 
 
 @cache
@@ -272,9 +285,16 @@ class ContactNLP:
         cons.add(scene.planning_radius**2 - ca.sumsqr(zmp_err), 0.0, ca.inf, "ZMP in the safe circle, less the margin")
 
     def _torque_rows(self, sym: _Symbols, geos, hands, h_c, cons: Constraint) -> None:
-        """The effort limits on Eq. 10's τ: conservative for the planar arms, exact for spatial ones (module docstring)."""
+        """The effort limits on the streamed τ: the equilibrium's, exact; or Eq. 10's, conservative for the planar arms
+        and exact for spatial ones (module docstring)."""
         robot, kin, gamma = self.robot, sym.kin, sym.gamma
         if not self.options.torque_limits:
+            return
+        if self.options.controller == "equilibrium":
+            tau = equilibrium_symbolic(kin, robot, self.chains, self.candidates, geos, gamma, h_c, self.scene.gravity)
+            bound = 1.0 - TORQUE_MARGIN
+            for j in range(self.n):
+                cons.add(tau[j] / robot.effort_limit[j], -bound, bound, f"torque limit {robot.joint_names[j]}")
             return
         if self.planar:
             tau_s = 0
@@ -350,12 +370,13 @@ class ContactNLP:
         return x
 
     def bounds(self, theta: np.ndarray, step_limit: float = STEP_LIMIT) -> tuple[np.ndarray, np.ndarray]:
-        """The box on x: joint limits and the step limit on δθ; γ̃ ≥ 0 and s̃ ≥ 0."""
+        """The box on x: joint limits and the step limit on δθ; 0 ≤ γ ≤ the scene's max_support_force; s̃ ≥ 0."""
         extra = self.layout.extra
+        gamma_max = np.full(self.nc, self.scene.max_support_force / self.layout.force_scale)
         lbx = np.concatenate(
             [np.maximum(self.robot.q_min - theta, -step_limit), np.zeros(self.nc), np.full(extra, -np.inf), [0.0]]
         )
-        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, step_limit), np.full(self.nc + extra + 1, np.inf)])
+        ubx = np.concatenate([np.minimum(self.robot.q_max - theta, step_limit), gamma_max, np.full(extra + 1, np.inf)])
         return lbx, ubx
 
     def phi(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -92,10 +92,10 @@ class Evaluation:
         zmp, fzmp: (2,) m, Eqs. 1-2 with and without the support forces.
         hands: one HandState per arm, in the scene's order.
         contacts: one ContactState per candidate.
-        tau: (n,) N·m, Eq. 10 with gravity: τ = τ_g + τ_S + N_S τ_h.
+        tau: (n,) N·m, by the Checker's law: τ = τ_g + τ_S + τ_h (the equilibrium), or τ_g + τ_S + N_S τ_h (Eq. 10).
         tau_support: (n,) N·m, Eq. 9: τ_S = J_Sᵀ f_S.
         tau_object: (n,) N·m, Eq. 7: τ_h = Jᵀ W_C⁺ h_o.
-        nullspace: (n, n), Eq. 11: N_S.
+        nullspace: (n, n), Eq. 11: N_S (what Eq. 10 projects τ_h with; the equilibrium does not).
         wall: (rule, clearance in m) per wall rule of the NLP, and a rim's crossing rows
             (inside its port, on the mesh, into the glovebox), ≥ 0 when it holds.
         tau_gravity: (n,) N·m, τ_g: the arms' own weight (0 for the planar arms).
@@ -138,16 +138,24 @@ class Checker:
     (Eqs. 1-4, the shared planner.physics.statics) run as one compiled function, so a check
     costs one call instead of dozens of small casadi operations; its inputs and
     outputs are packed in one vector each, as casadi's per-argument call overhead
-    would otherwise cost more than the equations. Eq. 10 is planner.physics.controller's.
+    would otherwise cost more than the equations. The torque is planner.physics.controller's,
+    by `law` (the equilibrium, or the paper's Eq. 10).
     The kinematics are Pinocchio's, not the casadi chain the solver saw.
 
     `grasp` is the world's hold (planner.model.Grasp); without it the planar hold
     checks the scene's bar length.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, candidates: list[SupportCandidate], grasp: Grasp | None = None):
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene,
+        candidates: list[SupportCandidate],
+        grasp: Grasp | None = None,
+        law: str = "equilibrium",
+    ):
         self.robot, self.scene, self.candidates = robot, scene, list(candidates)
-        self.grasp = grasp
+        self.grasp, self.law = grasp, law
         if grasp is None and not robot.planar:
             raise PlanningError("a spatial robot's check needs the world's grasp (planner.model.Grasp)")
         nc = len(self.candidates)
@@ -256,7 +264,7 @@ class Checker:
         out = np.asarray(self.fun(np.concatenate(packed))).ravel()
         h_c = [out[6 * i : 6 * i + 6] for i in range(len(hands))]
         zmp, fzmp = out[-4:-2], out[-2:]
-        tau, tau_s, tau_h, N_S, tau_g = controller.eq10(robot, scene, data, jacobians, forces, gamma, h_c, q)
+        tau, tau_s, tau_h, N_S, tau_g = controller.torques(self.law, robot, scene, data, jacobians, forces, gamma, h_c, q)
         wall = []
         for rule in self.wall_rules:
             y = data.oMi[rule.joint].translation[1] if rule.joint is not None else data.oMf[rule.frame].translation[1]
@@ -310,6 +318,9 @@ def violations(robot: Robot, scene: Scene, ev: Evaluation, object_tolerance: flo
             out.append(f"{c.name}: the link penetrates the edge by {-c.phi:.2e} m")
         if c.gamma < -TOL:
             out.append(f"{c.name}: the support pulls ({c.gamma:.2e} N)")
+        if c.gamma > scene.max_support_force + TOL:
+            limit = scene.max_support_force
+            out.append(f"{c.name}: carries {c.gamma:.1f} N, over the {limit:g} N a support may (max_support_force)")
         if c.gamma * max(c.phi, 0.0) > COMPLEMENTARITY_TOL:
             out.append(f"{c.name}: force {c.gamma:.2f} N at a distance {c.phi:.2e} m (γ·φ > {COMPLEMENTARITY_TOL})")
         if c.gamma > ACTIVE_FORCE and not (c.t_range[0] - TOL <= c.t <= c.t_range[1] + TOL):

@@ -1,10 +1,27 @@
-"""The null-space controller at the control rate: Eq. 10 at any configuration.
+"""The torque at the control rate, at any configuration: the equilibrium of the plan, or the paper's Eq. 10.
 
 Between two planned waypoints the stream interpolates q and γ; this gives the
 torque there, from Pinocchio's kinematics and numpy, in a few hundred microseconds.
 The plan's own waypoints are evaluated with the same functions (planner.physics.check).
+Two laws (`CONTROLLERS`):
 
-    τ = τ_g + τ_S + N_S τ_h
+- "equilibrium", the product's: the torque that holds the plan, a static equilibrium
+  of the arms with the planned frictionless support forces and the bar,
+
+      τ = τ_g + J_nᵀ γ + J_hᵀ h,   W_C h = h_o,
+
+  with J_nᵀ γ = τ_S = Σ_k J_kᵀ (−f_k), f_k = γ_k n_k (Eq. 9: a frictionless support
+  pushes along its normal only), J_hᵀ h = τ_h (Eq. 7) and h = W_C⁺ h_o, the
+  least-norm split of the bar's wrench between the hands (Eqs. 3-4; no internal
+  squeeze). A robot standing still feels exactly these torques: its joints hold its
+  own weight, the bar's and the rims' reactions, and nothing else;
+- "paper", the paper's Eq. 10:
+
+      τ = τ_g + τ_S + N_S τ_h,   N_S = I − J_Sᵀ (J_Sᵀ)⁺.
+
+  N_S takes out of τ_h every direction the support point can move in, the tangential
+  ones too, which a frictionless support cannot push back in: what it removes is not
+  carried by anything, and would go into motion (README, "The torque").
 
 τ_g is the arms' own weight (Pinocchio's generalised gravity): zero for the paper's
 planar arms, whose joints all turn about the vertical; for Valkyrie's 10-11 N·m at
@@ -67,6 +84,10 @@ def gravity_torque(robot: Robot, scene: Scene, data: pin.Data, q: np.ndarray) ->
     return np.array(pin.computeGeneralizedGravity(robot.model, data, np.asarray(q, dtype=float)))
 
 
+#: the torque laws: the equilibrium of the plan (the product's), and the paper's Eq. 10
+CONTROLLERS = ("equilibrium", "paper")
+
+
 def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray], q):
     """Eqs. 7-11 with gravity: (τ, τ_S, τ_h, N_S, τ_g) with τ = τ_g + τ_S + N_S τ_h.
 
@@ -74,45 +95,75 @@ def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: n
     the robot; those with γ above ACTIVE_FORCE span N_S. Needs computeJointJacobians
     and framesForwardKinematics on data.
     """
+    return torques("paper", robot, scene, data, jacobians, forces, gamma, h_c, q)
+
+
+def torques(law: str, robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c, q):
+    """(τ, τ_S, τ_h, N_S, τ_g) by `law`: τ = τ_g + τ_S + τ_h ("equilibrium") or τ_g + τ_S + N_S τ_h ("paper", Eq. 10).
+
+    N_S (Eq. 11, over the supports γ loads above ACTIVE_FORCE) is returned for either
+    law, as what Eq. 10 would project with. Needs computeJointJacobians and
+    framesForwardKinematics on data.
+    """
     tau_s = torque.support_torque(jacobians, forces, robot.nq)
     tau_h = torque.object_torque(hand_jacobians(robot, scene, data), h_c)
     N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
     tau_g = gravity_torque(robot, scene, data, q)
-    return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S, tau_g
+    if law == "equilibrium":
+        return torque.equilibrium(tau_g, tau_s, tau_h), tau_s, tau_h, N_S, tau_g
+    if law == "paper":
+        return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S, tau_g
+    raise ValueError(f"the torque law must be one of {CONTROLLERS}, got {law!r}")
 
 
 class Controller:
-    """τ(q, γ) by Eq. 10 for one robot, scene and candidate set; owns its Pinocchio data."""
+    """τ(q, γ) by one law (`CONTROLLERS`) for one robot, scene and candidate set; owns its Pinocchio data."""
 
-    def __init__(self, robot: Robot, scene: Scene, candidates):
-        self.robot, self.scene, self.candidates = robot, scene, list(candidates)
+    def __init__(self, robot: Robot, scene: Scene, candidates, law: str = "equilibrium"):
+        if law not in CONTROLLERS:
+            raise ValueError(f"the torque law must be one of {CONTROLLERS}, got {law!r}")
+        self.robot, self.scene, self.candidates, self.law = robot, scene, list(candidates), law
         self.data = robot.model.createData()
 
     def __call__(self, q: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-        return self._eq10(q, gamma)[0]
+        return self._torque(q, gamma)[0]
 
     def with_reading(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(τ, G): Eq. 10's τ at (q, γ), and Eq. 10 read backwards there.
+        """(τ, G): the law's τ at (q, γ), and the law read backwards there.
 
         G (k × n, N per N·m) is the change of the loaded supports' γ that a change δτ of
-        the torque pushes them with at this q, δγ_S = A⁺ δτ (torque.push_matrix), with
-        zero rows for the supports γ does not load: exact for τ itself, since
-        τ − τ_g − N_S τ_h = τ_S = A γ_S.
+        the torque pushes them with at this q, with zero rows for the supports γ does not
+        load. By the equilibrium, δτ = A δγ_S + B z with A = torque.push_matrix and
+        B = torque.squeeze_matrix (the hands squeezing the bar, which moves no support):
+        G is the γ rows of [A B]⁺. By Eq. 10, δγ_S = A⁺ δτ. Exact for τ itself, since
+        τ − τ_g − τ_h = A γ_S (equilibrium) and τ − τ_g − N_S τ_h = A γ_S (Eq. 10).
         """
-        tau, sup = self._eq10(q, gamma)
+        tau, sup, hands = self._torque(q, gamma)
         G = np.zeros((len(sup), self.robot.nq))
         loaded = [k for k, g in enumerate(gamma) if g > ACTIVE_FORCE]
         if loaded:
             A = torque.push_matrix([sup[k].jacobian for k in loaded], [sup[k].geometry.force(1.0) for k in loaded], self.robot.nq)
-            G[loaded] = np.linalg.pinv(A, rcond=1e-10)
+            if self.law == "equilibrium":
+                B = torque.squeeze_matrix(hand_jacobians(self.robot, self.scene, self.data), hands)
+                G[loaded] = np.linalg.pinv(np.hstack([A, B]), rcond=1e-10)[: len(loaded)]
+            else:
+                G[loaded] = np.linalg.pinv(A, rcond=1e-10)
         return tau, G
 
-    def _eq10(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, list[Support]]:
+    def squeeze(self, q: np.ndarray) -> np.ndarray:
+        """B (n × 6) at q: the torque of an internal wrench of the hands on the bar (torque.squeeze_matrix)."""
+        model, data = self.robot.model, self.data
+        pin.framesForwardKinematics(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        return torque.squeeze_matrix(hand_jacobians(self.robot, self.scene, data), hand_points(self.robot, self.scene, data))
+
+    def _torque(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, list[Support], list[np.ndarray]]:
         model, data = self.robot.model, self.data
         pin.framesForwardKinematics(model, data, q)
         pin.computeJointJacobians(model, data, q)
         hands = hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(hands, (hands[0] + hands[1]) / 2, self.scene.object_wrench)
         sup = supports(self.robot, data, self.candidates, gamma)
-        tau = eq10(self.robot, self.scene, data, [s.jacobian for s in sup], [s.force for s in sup], gamma, h_c, q)[0]
-        return tau, sup
+        jac, forces = [s.jacobian for s in sup], [s.force for s in sup]
+        tau = torques(self.law, self.robot, self.scene, data, jac, forces, gamma, h_c, q)[0]
+        return tau, sup, hands

@@ -1,4 +1,4 @@
-"""The null-space torque controller (Eqs. 7-11), on Pinocchio's Jacobians.
+"""The torques of Eqs. 7-11 (the paper's null-space controller) and of the equilibrium, on Pinocchio's Jacobians.
 
 Convention: τ = Jᵀ w, with w the wrench the robot applies on what it touches (the
 bar at the hands, the port edges at the supports). Eq. 7's J_i is taken as the
@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+
+from planner.physics import statics
 
 
 def object_torque(hand_jacobians: Sequence[np.ndarray], hand_wrenches: Sequence[np.ndarray]) -> np.ndarray:
@@ -49,3 +51,26 @@ def support_nullspace(support_jacobians: Sequence[np.ndarray], n: int) -> np.nda
 def joint_torques(tau_support: np.ndarray, nullspace: np.ndarray, tau_object: np.ndarray) -> np.ndarray:
     """Eq. 10: τ = τ_S + N_S τ_h."""
     return tau_support + nullspace @ tau_object
+
+
+def equilibrium(tau_gravity: np.ndarray, tau_support: np.ndarray, tau_object: np.ndarray) -> np.ndarray:
+    """The arms at rest: τ = τ_g + J_nᵀ γ + J_hᵀ W_C⁺ h_o = τ_g + τ_S + τ_h (planner.physics.controller).
+
+    Every support's force is along its normal (Eq. 8), so τ_S = J_nᵀ γ; nothing is projected away.
+    """
+    return tau_gravity + tau_support + tau_object
+
+
+def squeeze_matrix(hand_jacobians: Sequence[np.ndarray], hands: Sequence[np.ndarray]) -> np.ndarray:
+    """B (n × 6): the torque of an internal wrench z between two hands, J_hᵀ N_C z, which leaves h_o unchanged.
+
+    W_C = [W_1 W_2] (Eq. 3) maps the hands' wrenches to the bar's; its null space is
+    h_1 = −W_1⁻¹ W_2 z, h_2 = z: the hands squeezing or twisting the bar, a pair that
+    cancels on it (and on the robot's balance: no net force, no net moment).
+    """
+    (J1, J2), (p1, p2) = hand_jacobians, hands
+    center = (np.asarray(p1, float) + np.asarray(p2, float)) / 2
+    W1 = np.asarray(statics.wrench_transform(center - np.asarray(p1, float)))
+    W2 = np.asarray(statics.wrench_transform(center - np.asarray(p2, float)))
+    return J2.T - J1.T @ np.linalg.solve(W1, W2)
+

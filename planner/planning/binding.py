@@ -61,8 +61,9 @@ def what_binds(problems: Problems, goal: np.ndarray, res: Solution, nlp: Contact
         elif row.startswith("torque limit"):
             joint = row.removeprefix("torque limit ")
             limit = robot.effort_limit[robot.joint_names.index(joint)]
-            # the planar row is in N·m; the spatial one is τ/τ_max, so 1 N·m moves its bound by 1/τ_max
-            gain, unit = abs(lam) * scale / (1.0 if robot.planar else limit), "1 N·m"
+            # Eq. 10's planar row is in N·m; the others are τ/τ_max, so 1 N·m moves their bound by 1/τ_max
+            in_newton_metres = robot.planar and nlp.options.controller == "paper"
+            gain, unit = abs(lam) * scale / (1.0 if in_newton_metres else limit), "1 N·m"
             words = f"{joint} at its torque limit ({limit:g} N·m)"
         elif row.startswith("phi "):
             name = row.removeprefix("phi ")
@@ -90,6 +91,13 @@ def what_binds(problems: Problems, goal: np.ndarray, res: Solution, nlp: Contact
             gain, unit, words = abs(lam) * scale, "1", row
         if gain >= MIN_BINDING_GAIN and gain > out.get(row, Binding(row, words, 0.0, unit)).gain:
             out[row] = Binding(row, words, gain, unit)
+    force_scale = nlp.layout.force_scale
+    for k, c in enumerate(problems.candidates):
+        # γ = F γ̃: relaxing the bound by 10 N moves it by 10 / F in x
+        gain = abs(float(res.lam_x[nlp.layout.gamma.start + k])) * scale * 10.0 / force_scale
+        if res.gamma[k] >= scene.max_support_force - 1e-6 and gain >= MIN_BINDING_GAIN:
+            words = f"{_candidate(c.name)}: at the {scene.max_support_force:g} N a support may carry (max_support_force)"
+            out[f"support force {c.name}"] = Binding(f"support force {c.name}", words, gain, "10 N")
     for j, joint in enumerate(robot.joint_names):
         gain = abs(float(res.lam_x[j])) * scale * 0.1
         low, high = res.q[j] <= robot.q_min[j] + 1e-6, res.q[j] >= robot.q_max[j] - 1e-6

@@ -27,7 +27,7 @@ class Problems:
         self.robot, self.scene, self.candidates = world.robot, world.scene, list(world.candidates)
         self.q_start = world.q_start
         self.waypoint = ContactNLP(self.robot, self.scene, self.candidates, options, grasp=world.grasp)
-        self.checker = Checker(self.robot, self.scene, self.candidates, grasp=world.grasp)
+        self.checker = Checker(self.robot, self.scene, self.candidates, grasp=world.grasp, law=options.controller)
         self._fallback: ContactNLP | None = None
         #: the terminal NLPs built so far, by solver (`terminal` builds them)
         self.terminals: dict[str, ContactNLP] = {}
@@ -41,7 +41,7 @@ class Problems:
 
     def _options(self, solver: str) -> Options:
         o = self.options
-        return Options(solver=solver, balance=o.balance, torque_limits=o.torque_limits)
+        return Options(solver=solver, balance=o.balance, torque_limits=o.torque_limits, controller=o.controller)
 
     def fallback(self) -> ContactNLP:
         """The waypoint NLP in IPOPT (the planner's own when its solver is IPOPT)."""

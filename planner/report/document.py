@@ -75,6 +75,8 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
         "robot": assets.shown(robot.description or robot.urdf),
         "solver": options.solver,
         "balance": options.balance,
+        # every waypoint's tau (and the stream's) is this law's (planner.physics.controller)
+        "controller": options.controller,
         "torque_limits": options.torque_limits,
         "feasible": plan.feasible,
         "joint_names": robot.joint_names,

@@ -90,6 +90,7 @@ class Scene:
     object_height: float | None  # m, the bar centre's working height; None: the planar arms' plane
     object_radius: float | None  # m, how far each grasp point stays in front of the wall (round ports)
     drive_force: np.ndarray
+    max_support_force: float  # N, the most one support (a port's edge or rim) may carry
     arms: tuple[Arm, ...]
     safe_radius: float
     zmp_margin: float
@@ -288,6 +289,7 @@ def parse_scene(data: dict, path: Path) -> Scene:
         wall_y=_number(box, "wall_y", f"{where}.glovebox"),
         wall_x=_interval(box, "wall_x", f"{where}.glovebox"),
         wall_z=_interval(box, "wall_z", f"{where}.glovebox"),
+        max_support_force=_number(box, "max_support_force", f"{where}.glovebox", positive=True),
         ports=ports,
         support_polygon=(
             _polygon(_get(data["support_polygon"], "vertices", where), f"{where}.support_polygon.vertices")

@@ -152,10 +152,10 @@ def test_a_plan_that_leans_only_at_its_waypoints_is_refused(valkyrie):
 
 
 def test_a_command_within_the_tolerances_that_would_tip_valkyrie_is_refused(valkyrie):
-    """22.5 cm forward, leaning on both rims up to 450 N: 0.015 rad on the left shoulder lifts a
-    forearm off its rim and puts the ZMP 0.26 m from the centre (r_s = 0.07), within every tolerance."""
+    """22.5 cm forward, leaning on both rims (up to 254 N): 0.015 rad on the left shoulder, within every
+    tolerance, shifts the forearms' load and puts the ZMP past r_s = 0.07 (0.0703-0.0719 m, measured)."""
     plan = valkyrie.plan_goal(valkyrie.scene.object_start + np.array([0.0, 0.225]))
     msg = preview("v3", 3, plan, np.zeros(len(valkyrie.candidates)), valkyrie, PlannerConfig())
     result = stream_with_lies(valkyrie.world, Verifier(valkyrie.world).verify(msg, "d" * 64), every=300, from_phase=2.0)
     assert_tipping_lies_refused(result)
-    assert max(lie[4] for lie in result["lies"]) > 0.2  # what one of them would have done
+    assert max(lie[4] for lie in result["lies"]) > valkyrie.scene.safe_radius  # what one of them would have done

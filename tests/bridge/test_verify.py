@@ -1,5 +1,7 @@
 """The bridge derives a plan with its own model: a genuine plan passes, and each lie is named."""
 
+import dataclasses
+
 import msgspec
 import numpy as np
 import pytest
@@ -63,9 +65,12 @@ def test_a_plan_whose_zmp_leaves_the_circle_is_refused(genuine, verifier, planne
     assert err.rule == "zmp" and "waypoint 8" in str(err) and "outside the safe circle r_s = 0.15" in str(err)
 
 
-def test_a_plan_whose_torques_exceed_the_limits_is_refused(genuine, verifier):
+def test_a_plan_whose_torques_exceed_the_limits_is_refused(genuine, verifier, world):
     g = schema.unpack(genuine.waypoints[8].gamma, 4) * 30.0
-    err = _refused(verifier, _with(genuine, 8, gamma=g))
+    assert _refused(verifier, _with(genuine, 8, gamma=g)).rule == "support-force"  # 1234 N, over the scene's 300
+    # with edges rated for it, what 30 times the force asks of the joints is refused
+    rated = dataclasses.replace(world, scene=dataclasses.replace(world.scene, max_support_force=1e4))
+    err = _refused(Verifier(rated), _with(genuine, 8, gamma=g))
     assert err.rule in ("torque", "zmp") and "waypoint 8" in str(err)
 
 
@@ -95,6 +100,32 @@ def test_a_plan_that_drops_the_bar_is_refused(genuine, verifier):
     assert err.rule in ("grasp", "support") and "waypoint 3" in str(err)
 
 
+def test_a_plan_whose_torque_does_not_hold_its_supports_is_refused(genuine, verifier, world):
+    """The paper's Eq. 10 in place of the equilibrium: N_S takes out of τ_h what a frictionless edge
+    cannot carry, so the torque leans on the edges with other forces than the plan's γ."""
+    paper = Controller(world.robot, world.scene, list(world.candidates), law="paper")
+    n, k = world.robot.nq, len(world.candidates)
+    wps = list(genuine.waypoints)
+    i = max(range(len(wps)), key=lambda j: schema.unpack(wps[j].gamma, k).max())  # the most loaded
+    q, gamma = schema.unpack(wps[i].q, n), schema.unpack(wps[i].gamma, k)
+    wps[i] = msgspec.structs.replace(wps[i], tau=schema.pack(paper(q, gamma)))
+    err = _refused(verifier, msgspec.structs.replace(genuine, waypoints=wps))
+    assert err.rule == "statics" and f"waypoint {i}" in str(err) and "off the equilibrium" in str(err)
+    # a squeeze of the bar between the hands holds the same supports: it is no lie
+    B = Controller(world.robot, world.scene, list(world.candidates)).squeeze(q)
+    squeezed = schema.unpack(genuine.waypoints[i].tau, n) + B @ np.array([5.0, 0.0, 0.0, 0.0, 0.0, 0.2])
+    wps[i] = msgspec.structs.replace(wps[i], tau=schema.pack(squeezed))
+    verifier.verify(msgspec.structs.replace(genuine, waypoints=wps), "d")
+
+
+def test_a_support_over_the_scenes_limit_is_refused(genuine, verifier, world):
+    k = len(world.candidates)
+    over = schema.unpack(genuine.waypoints[8].gamma, k).copy()
+    over[over.argmax()] = world.scene.max_support_force + 1.0
+    err = _refused(verifier, _with(genuine, 8, gamma=over))
+    assert err.rule == "support-force" and "max_support_force" in str(err) and "waypoint 8" in str(err)
+
+
 def test_a_plan_for_another_robot_or_not_feasible_is_refused(genuine, verifier):
     names = [*genuine.joint_names[:-1], "someone_elses_joint"]
     assert _refused(verifier, msgspec.structs.replace(genuine, joint_names=names)).rule == "plan-model"
@@ -103,9 +134,11 @@ def test_a_plan_for_another_robot_or_not_feasible_is_refused(genuine, verifier):
 
 @pytest.mark.slow  # ~3 s: a whole stream through the Guard
 def test_a_command_within_the_tolerances_that_would_tip_the_robot_is_refused(genuine, verifier, world):
-    """0.015 rad on the left shoulder lifts its forearm off the rim; 0.91 τ − 0.95 N·m unloads both:
-    on the path, within the torque's tolerance, under the velocity limit, and the ZMP 1-40 mm
-    outside r_s (the CI run that faulted the bridge in test_hostile, 0.1536 m)."""
+    """0.015 rad on the left shoulder lifts its forearm off the rim; 1.09 τ + 0.95 N·m, read by the
+    arms' statics, presses the edges with less than the plan: on the path, within the torque's
+    tolerance, under the velocity limit, and the ZMP 1-40 mm outside r_s (the CI run that faulted
+    the bridge in test_hostile, 0.1536 m). Which lies tip is the simulated robot's statics to say;
+    that every one that does is refused, and no other, is assert_tipping_lies_refused's."""
     result = stream_with_lies(world, verifier.verify(genuine, "d" * 64), every=400, from_phase=2.0)
     assert_tipping_lies_refused(result)
-    assert {lie[0] for lie in result["lies"] if not lie[2]} == {"q0 +0.015 rad", "0.91 tau - 0.95 N·m"}
+    assert {lie[0] for lie in result["lies"] if not lie[2]} == {"q0 +0.015 rad", "1.09 tau + 0.95 N·m"}

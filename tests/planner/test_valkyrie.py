@@ -95,7 +95,9 @@ def test_support_forces_only_where_phi_is_zero_and_normal_to_the_forearm(path_do
     assert leaning >= 2
 
 
-def test_torque_limits_hold_and_tau_is_eq10_with_gravity(path_doc, valkyrie):
+def test_torque_limits_hold_and_tau_is_the_equilibrium_with_gravity(path_doc, valkyrie):
+    """plan.json's τ = τ_g + τ_S + τ_h from its own numbers: the equilibrium, the default."""
+    assert path_doc["controller"] == "equilibrium"
     robot = valkyrie.robot
     model, data = robot.model, robot.model.createData()
     for w in path_doc["waypoints"]:
@@ -104,26 +106,20 @@ def test_torque_limits_hold_and_tau_is_eq10_with_gravity(path_doc, valkyrie):
         pin.framesForwardKinematics(model, data, q)
         J_hands = [pin.getFrameJacobian(model, data, robot.frame_id(h["frame"]), pin.LOCAL_WORLD_ALIGNED) for h in w["hands"]]
         tau_h = torque.object_torque(J_hands, [np.array(h["force"] + h["moment"]) for h in w["hands"]])
-        J_active, tau_s = [], np.zeros(robot.nq)
+        tau_s = np.zeros(robot.nq)
         for k in w["contacts"]:
             joint = robot.link_joint(k["link"])
             J6 = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
             J = J6[:3] - pin.skew(np.array(k["point"]) - data.oMi[joint].translation) @ J6[3:]
             tau_s += J.T @ (-np.array(k["force"]))
-            if k["gamma"] > ACTIVE_FORCE:
-                J_active.append(J)
-        N = np.eye(robot.nq)
-        if J_active:
-            JT = np.vstack(J_active).T
-            N = N - JT @ np.linalg.pinv(JT)
         tau_g = pin.computeGeneralizedGravity(model, data, q)
         np.testing.assert_allclose(w["tau_gravity"], tau_g, atol=1e-9)
-        np.testing.assert_allclose(w["tau"], tau_g + tau_s + N @ tau_h, atol=1e-9)
+        np.testing.assert_allclose(w["tau"], tau_g + tau_s + tau_h, atol=1e-9)
         assert np.all(np.abs(w["tau"]) <= np.array(path_doc["effort_limit"]) + 1e-6)
 
 
-def test_the_nlps_torque_rows_are_eq10_exactly(path_doc, valkyrie):
-    """The solver's own torque (casadi, the mode's mask) is the check's (Pinocchio, pinv-based N_S) to 1e-9 N·m."""
+def test_the_nlps_torque_rows_are_the_streamed_torque_exactly(path_doc, valkyrie):
+    """The solver's own torque (casadi) is the check's (Pinocchio) to 1e-9 N·m."""
     nlp = valkyrie.nlp
     lay = nlp.layout
     rows = [i for i, name in enumerate(nlp.row_names) if name.startswith("torque limit")]

@@ -46,6 +46,8 @@ def test_goal_preview_approve_execute_reaches_the_target(stack, scene):
     during = stack.states[first:]
     assert max(s.zmp_distance for s in during) <= scene.safe_radius
     assert end.fault == "" and end.accepted > 0
+    # the genuine stream's torque is within every effort limit, between the waypoints too: nothing clamped
+    assert not any(s.clamped for s in during), [(s.seq, s.clamped) for s in during if s.clamped][:5]
     # this VM stalls a process for 30-95 ms now and then: a command delayed past 50 ms is
     # rightly refused as stale, and the stream goes on (any other rejection fails the test)
     assert end.rejected == 0 or "stale" in end.last_reject, end.last_reject

@@ -78,7 +78,8 @@ def test_complementarity_and_frictionless_normals(paper_plan):
             assert np.linalg.norm(c["force"]) == pytest.approx(c["gamma"], abs=1e-9)
 
 
-def test_torque_is_eq10_with_pinocchio_jacobians(paper_plan, robot):
+def test_torque_is_its_law_with_pinocchio_jacobians(paper_plan, robot):
+    """τ = τ_S + N_S τ_h (Eq. 10, --controller paper) or τ_S + τ_h (the equilibrium), from plan.json's numbers."""
     model, data = robot.model, robot.model.createData()
     for w in paper_plan["waypoints"]:
         q = np.array(w["q"])
@@ -95,7 +96,7 @@ def test_torque_is_eq10_with_pinocchio_jacobians(paper_plan, robot):
             if c["gamma"] > ACTIVE_FORCE:
                 J_active.append(J)
         N = np.eye(robot.nq)
-        if J_active:
+        if J_active and paper_plan["controller"] == "paper":
             JT = np.vstack(J_active).T
             N = N - JT @ np.linalg.pinv(JT)
         np.testing.assert_allclose(w["tau_object"], tau_h, atol=1e-9)
