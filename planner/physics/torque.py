@@ -73,4 +73,3 @@ def squeeze_matrix(hand_jacobians: Sequence[np.ndarray], hands: Sequence[np.ndar
     W1 = np.asarray(statics.wrench_transform(center - np.asarray(p1, float)))
     W2 = np.asarray(statics.wrench_transform(center - np.asarray(p2, float)))
     return J2.T - J1.T @ np.linalg.solve(W1, W2)
-
