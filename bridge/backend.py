@@ -36,7 +36,8 @@ class Backend(Protocol):
         """Track q_des with feed-forward torque tau (already checked and clamped by the bridge)."""
 
     def hold(self, tau: np.ndarray) -> None:
-        """Hold the current configuration with this torque (the bridge's own, Eq. 10); no motion until the next command."""
+        """Hold the current configuration with this torque (the bridge's own: the equilibrium of the plan's
+        support); no motion until the next command."""
 
     def measure(self) -> Measurement: ...
 

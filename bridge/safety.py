@@ -20,7 +20,7 @@ itself (bridge.verify) and to its own monotonic clock:
   future", and the watchdog holds);
 - q_des stays on the path at its phase, within the joint limits, at no more than
   the URDF's joint velocities between accepted commands;
-- tau_ff is the verified Eq. 10 torque at its phase, within tau_relative + tau_absolute;
+- tau_ff is the verified torque (the equilibrium of the plan) at its phase, within tau_relative + tau_absolute;
 - what q_des and tau_ff (clamped to the efforts) would do keeps the ZMP inside r_s, by the
   bridge's model (bridge.verify.Predictor): the tolerances above are filters, not physics.
   Within them a command can still unload a rim (0.91 τ − 0.95 N·m does, and so does
@@ -58,8 +58,8 @@ class Rules:
     watchdog_ms: float = 20.0  # no valid command for this long while executing → HOLD
     max_age_ms: float = 50.0  # a command this much older (or newer) than the freshest of its stream is refused
     first_command_ms: float = 1000.0  # ARMED with no stream for this long → HOLD
-    #: tau_ff may differ from the verified Eq. 10 torque by this share of it plus tau_absolute (N·m), per
-    #: joint: the stream computes Eq. 10 at its own (q, γ), the bridge interpolates its samples (0.005 N·m
+    #: tau_ff may differ from the verified torque by this share of it plus tau_absolute (N·m), per
+    #: joint: the stream computes it at its own (q, γ), the bridge interpolates its samples (0.005 N·m
     #: apart on the paper path), so 1 N·m absorbs that and small torques, 10% refuses 2× and more
     tau_relative: float = 0.10
     tau_absolute: float = 1.0
@@ -320,7 +320,7 @@ class Guard:
                 j = int(np.argmax(off))
                 return self._reject(
                     "tau",
-                    f"cmd seq {seq}: tau_ff of {self.joint_names[j]} {tau_ff[j]:.2f} N·m is not the plan's Eq. 10 "
+                    f"cmd seq {seq}: tau_ff of {self.joint_names[j]} {tau_ff[j]:.2f} N·m is not the plan's "
                     f"torque {ref[j]:.2f} N·m at its phase",
                 )
             over = np.abs(tau_ff) > lim.effort

@@ -117,7 +117,7 @@ class Bridge:
             return None
 
     def _hold(self, fault: str) -> None:
-        """Hold with the bridge's own torque: Eq. 10 at the measured q, with the verified plan's
+        """Hold with the bridge's own torque: the equilibrium at the measured q, with the verified plan's
         support where the robot last was on it (none before a plan), never the last commanded torque."""
         try:
             with self.robot_lock:

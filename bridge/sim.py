@@ -39,7 +39,7 @@ from planner.model import Robot
 from planner.physics import ACTIVE_FORCE, CONTACT_TOLERANCE, controller, statics, torque
 from planner.scene import Scene
 
-#: relative residual under which a torque is read as Eq. 10 exactly (float64 round-off)
+#: relative residual under which a torque is read exactly (float64 round-off)
 EXACT = 1e-9
 
 

@@ -49,11 +49,11 @@ GRASP_TOL = 1e-5  # m
 TORQUE_TOL = 1e-6  # N·m
 STATICS_TOL = 1e-6  # N·m: the plan's τ off the equilibrium of its γ, less any squeeze of the bar
 ZMP_TOL = 1e-9  # m
-#: the bridge's Eq. 10 torque is sampled this many times per segment, and on both sides of
-#: each point where a support engages or lets go (γ crosses ACTIVE_FORCE: N_S switches, and
-#: τ steps, by 0.63 N·m on the paper path); a command's reference is the linear
-#: interpolation of the samples at its phase. Measured on the paper path: within
-#: 0.005 N·m of Eq. 10 at the stream's own (q, γ), against a tolerance of 10% + 1 N·m
+#: the bridge's torque is sampled this many times per segment, and on both sides of each
+#: point where a support engages or lets go (γ crosses ACTIVE_FORCE: the paper's Eq. 10 steps
+#: there as N_S switches; the equilibrium is linear in γ and does not); a command's reference
+#: is the linear interpolation of the samples at its phase: within 0.01 N·m of the torque at
+#: the stream's own (q, γ) on the paper path, against a tolerance of 10% + 1 N·m
 #: (tests/bridge/test_verify.py)
 TAU_SAMPLES = 4
 #: phase on each side of a support's switch at which the torque is sampled
@@ -73,8 +73,8 @@ class Reference:
     """The verified plan at one phase (VerifiedPlan.at).
 
     Attributes:
-        tau: (n,) N·m, Eq. 10 by the bridge's model.
-        reading: (k, n) N per N·m, G: Eq. 10 read backwards.
+        tau: (n,) N·m, the equilibrium by the bridge's model.
+        reading: (k, n) N per N·m, G: the statics read backwards.
         support: (k,) N, the plan's γ.
     """
 
@@ -98,8 +98,8 @@ class VerifiedPlan:
         gamma: (P, k) N, the support at each point of the path.
         durations: (P − 1,) s, each segment's time (planner.planning.stream.segment_times).
         tau_phase: (S,) the phases at which tau_ref is sampled, 0 … P − 1.
-        tau_ref: (S, n) N·m, Eq. 10 by the bridge's own model along the path.
-        reading: (S, k, n) N per N·m, Eq. 10 read backwards at the same phases
+        tau_ref: (S, n) N·m, the equilibrium by the bridge's own model along the path.
+        reading: (S, k, n) N per N·m, the statics read backwards at the same phases
             (planner.physics.controller.Controller.with_reading): how much more each planned support
             a torque δτ off tau_ref pushes, δγ = G δτ.
         peak_velocity: rad/s, the fastest joint speed along the path.
@@ -242,7 +242,7 @@ class Verifier:
 
     @staticmethod
     def _samples(gamma: np.ndarray) -> np.ndarray:
-        """Phases to sample Eq. 10 at: TAU_SAMPLES a segment, and either side of every support switch."""
+        """Phases to sample the torque at: TAU_SAMPLES a segment, and either side of every support switch."""
         phases = [np.linspace(0.0, len(gamma) - 1, TAU_SAMPLES * (len(gamma) - 1) + 1)]
         a, b = gamma[:-1] - ACTIVE_FORCE, gamma[1:] - ACTIVE_FORCE
         for i, c in zip(*np.nonzero(a * b < 0)):
@@ -277,7 +277,7 @@ class Verifier:
             j = int(np.argmax(over))
             raise PlanRefused(
                 "torque",
-                f"plan {plan_id}, {where}: Eq. 10 gives {robot.joint_names[j]} {ev.tau[j]:.2f} N·m, beyond its "
+                f"plan {plan_id}, {where}: the equilibrium gives {robot.joint_names[j]} {ev.tau[j]:.2f} N·m, beyond its "
                 f"limit {robot.effort_limit[j]} N·m",
             )
         zmp = float(np.linalg.norm(ev.zmp - scene.zmp_desired))

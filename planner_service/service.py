@@ -4,8 +4,8 @@
   plan in progress between two waypoints; goals are not queued.
 - The preview goes out on `plan`. Only the bridge approves; its announcement on
   `approved` starts the stream.
-- The stream interpolates q and γ linearly between waypoints and computes τ by
-  Eq. 10 at every tick, at the control rate.
+- The stream interpolates q and γ linearly between waypoints and computes τ, the
+  equilibrium of the plan (planner.physics.controller), at every tick, at the control rate.
 - It stops at once on an abort, or when the bridge's liveliness is lost.
 
 The planning and the stream run on their own threads; the Zenoh callbacks only
@@ -321,7 +321,7 @@ class PlannerService:
             self.status(Activity.IDLE, why)
 
     def stream(self, msg: schema.Plan, plan: Plan, gamma0: np.ndarray, stop: threading.Event) -> None:
-        """The command stream along [start_q, waypoint 0, …]: Eq. 10 at every tick, on an absolute schedule.
+        """The command stream along [start_q, waypoint 0, …]: the equilibrium at every tick, on an absolute schedule.
 
         The path starts at the measured configuration the plan was made from, so the
         first command is where the robot is, whatever waypoint 0's solve moved.

@@ -88,16 +88,6 @@ def gravity_torque(robot: Robot, scene: Scene, data: pin.Data, q: np.ndarray) ->
 CONTROLLERS = ("equilibrium", "paper")
 
 
-def eq10(robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c: list[np.ndarray], q):
-    """Eqs. 7-11 with gravity: (τ, τ_S, τ_h, N_S, τ_g) with τ = τ_g + τ_S + N_S τ_h.
-
-    `jacobians` and `forces` are each candidate's 3×n point Jacobian and force on
-    the robot; those with γ above ACTIVE_FORCE span N_S. Needs computeJointJacobians
-    and framesForwardKinematics on data.
-    """
-    return torques("paper", robot, scene, data, jacobians, forces, gamma, h_c, q)
-
-
 def torques(law: str, robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c, q):
     """(τ, τ_S, τ_h, N_S, τ_g) by `law`: τ = τ_g + τ_S + τ_h ("equilibrium") or τ_g + τ_S + N_S τ_h ("paper", Eq. 10).
 

@@ -1,7 +1,7 @@
 """Lies within the stream's tolerances, against a real Guard and the simulated robot (test_verify, test_valkyrie).
 
 Each lie is a command the planner could have sent: on the path to within its tolerance, its
-torque within 10% + 1 N·m of Eq. 10, at 3 ms from the last command, so that 0.015 rad is
+torque within 10% + 1 N·m of the plan's, at 3 ms from the last command, so that 0.015 rad is
 5 rad/s, under the URDF's velocity limits. Only the physics tells the tipping ones.
 """
 

@@ -124,9 +124,9 @@ def test_a_valid_stream_runs_to_the_end_and_holds_the_plans_support():
         (dict(q=np.zeros(3)), "shape", "must both be (8,)"),
         (dict(q=PATH[1] + 0.05), "path", "strays"),
         (dict(q=np.full(N, 1.5)), "joint-limit", "outside its limits"),
-        (dict(tau=np.full(N, 2 * TAU)), "tau", "is not the plan's Eq. 10 torque"),
-        (dict(tau=np.full(N, 5 * TAU)), "tau", "is not the plan's Eq. 10 torque"),
-        (dict(tau=np.full(N, 10.0)), "tau", "is not the plan's Eq. 10 torque"),  # sign(τ)·effort
+        (dict(tau=np.full(N, 2 * TAU)), "tau", "is not the plan's torque"),
+        (dict(tau=np.full(N, 5 * TAU)), "tau", "is not the plan's torque"),
+        (dict(tau=np.full(N, 10.0)), "tau", "is not the plan's torque"),  # sign(τ)·effort
         (dict(phase=2.0), "phase", "but the plan is at"),
         (dict(skew=-100 * MS), "stale", "stale"),
         (dict(skew=+100 * MS), "stale", "in the future"),
