@@ -33,6 +33,7 @@ from planner.errors import PlannerError
 from planner.nlp import Options
 from planner.physics import CONTROLLERS, Controller
 from planner.planning import Planner
+from planner.scene import load_scene
 from planner.world import load_world
 
 #: m from the bar's start: the goals each scene is timed on
@@ -73,20 +74,35 @@ def _leaning(world, law: str, plan) -> tuple[float, float, float, float]:
     )
 
 
-def heaviest_bar(scene_name: str, step: float = 0.25) -> float:
-    """kg: the heaviest bar a start grasp holds within the effort limits (bisection on the scene's object_mass)."""
-    world = load_world(scene_name)
-    scene = world.scene
+#: kg over the scene's mass past which the search stops: the effort limits do not bound the bar
+UNBOUNDED = 64
+
+
+def heaviest_bar(scene_name: str, step: float = 0.25) -> float | None:
+    """kg: the heaviest bar a start grasp holds within the effort limits (bisection on the scene's object_mass).
+
+    The start must exist (`load_world`: Valkyrie's grasp search has the torque rows) and its
+    torque at γ = 0 must be within every effort limit (the planar start's IK has no torque row).
+    None when UNBOUNDED times the scene's mass still holds: the planar arms' joints turn about
+    the vertical, so the bar's weight loads none of them.
+    """
+    scene = load_scene(scene_name)  # as the file says: load_world fits it to its robot
 
     def holds(mass: float) -> bool:
         try:
-            load_world(dataclasses.replace(scene, object_mass=mass))
-            return True
+            world = load_world(dataclasses.replace(scene, object_mass=mass))
         except PlannerError:
             return False
+        ctrl = Controller(world.robot, world.scene, list(world.candidates))
+        tau = ctrl(world.q_start, np.zeros(len(world.candidates)))
+        return bool(np.all(np.abs(tau) <= world.robot.effort_limit))
 
+    if not holds(scene.object_mass):
+        raise PlannerError(f"{scene.path.name}: no start grasp holds the scene's own {scene.object_mass:g} kg bar")
     lo, hi = scene.object_mass, scene.object_mass * 2
     while holds(hi):
+        if hi > UNBOUNDED * scene.object_mass:
+            return None
         lo, hi = hi, hi * 2
     while hi - lo > step:
         mid = (lo + hi) / 2
@@ -139,8 +155,13 @@ def run(scene_name: str, timing: int) -> str:
             "|---|---|---|",
             *carry_rows,
             "",
-            f"Heaviest bar with a start grasp (the start leans on nothing: the same for both laws): {heavy:.2f} kg "
-            f"(the scene's is {world.scene.object_mass:g} kg).",
+            "Heaviest bar with a start grasp (the start leans on nothing: the same for both laws): "
+            + (
+                f"{heavy:.2f} kg (the scene's is {world.scene.object_mass:g} kg)."
+                if heavy is not None
+                else f"no bound: {UNBOUNDED}x the scene's {world.scene.object_mass:g} kg still holds, since the bar's "
+                "weight loads none of the arms' joints (they turn about the vertical); what bounds the bar is balance."
+            ),
         ]
     )
 

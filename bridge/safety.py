@@ -23,8 +23,9 @@ itself (bridge.verify) and to its own monotonic clock:
 - tau_ff is the verified torque (the equilibrium of the plan) at its phase, within tau_relative + tau_absolute;
 - what q_des and tau_ff (clamped to the efforts) would do keeps the ZMP inside r_s, by the
   bridge's model (bridge.verify.Predictor): the tolerances above are filters, not physics.
-  Within them a command can still unload a rim (0.91 τ − 0.95 N·m does, and so does
-  0.015 rad on the paper's left shoulder, which lifts its forearm off): the ZMP would leave
+  Within them a command can still unload a rim (1.09 τ + 0.95 N·m does on the paper path, read
+  by the simulated robot's statics, and so does 0.015 rad on the paper's left shoulder, which
+  lifts its forearm off): the ZMP would leave
   the circle and the bridge fault, so such a command never reaches the robot.
 """
 

@@ -325,7 +325,8 @@ class Predictor:
     linearised: it is Eqs. 1-5 at the command's q_des (planner.physics.balance), so a support that
     q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
     both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and
-    0.91 τ − 0.95 N·m unloads both rims; each puts the ZMP up to 40 mm outside r_s.
+    1.09 τ + 0.95 N·m presses both edges with less than planned (tests/bridge/test_verify.py);
+    each puts the ZMP up to 40 mm outside r_s.
     """
 
     def __init__(self, world: World):

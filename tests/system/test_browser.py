@@ -57,10 +57,21 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, world):
         try:
             _flow(page, up, world)
         except Exception:
-            page.screenshot(path=ARTIFACTS / "failed.png")
+            _keep_evidence(page, up, "failed")
             raise
         finally:
             browser.close()
+
+
+def _keep_evidence(page, stack: Stack, name: str) -> None:
+    """The page, the processes' logs and every status line on the bus, kept beside the screenshots:
+    the stack's own files go with its tmp_path, and a failure seen once on a loaded runner needs them."""
+    page.screenshot(path=ARTIFACTS / f"{name}.png")
+    for process, log in stack.logs.items():
+        (ARTIFACTS / f"{name}-{process}.log").write_text(log.read_text())
+    lines = [f"{s.stamp_ns} {s.process} {s.state}: {s.text}" for s in stack.statuses]
+    lines += [f"{s.stamp_ns} state {s.mode} phase {s.phase}: {s.fault}" for s in stack.states[-50:]]
+    (ARTIFACTS / f"{name}-bus.txt").write_text("\n".join(lines) + "\n")
 
 
 def _flow(page, stack: Stack, world) -> None:
@@ -241,7 +252,7 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 assert abs(ended[2] - z) <= scene.goal_tolerance, ended  # at the working height
                 page.screenshot(path=ARTIFACTS / "valkyrie-4-done.png")
             except Exception:
-                page.screenshot(path=ARTIFACTS / "valkyrie-failed.png")
+                _keep_evidence(page, stack, "valkyrie-failed")
                 raise
             finally:
                 browser.close()

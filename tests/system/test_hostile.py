@@ -53,12 +53,23 @@ def _goal(stack: Stack) -> schema.Plan:
     return plan
 
 
+def _outbound(stack: Stack) -> schema.Plan:
+    """The paper path out to its end, from its start: back there first (genuinely) if an earlier test left the bar out."""
+    if schema.unpack(stack.state.object, 3)[1] > (NEAR[1] + FAR[1]) / 2:
+        _run(stack, _goal(stack))
+    return _goal(stack)
+
+
 #: where on the path `_run` lies: the rims are loaded, and from here on (to the path's end at 9)
-#: 0.015 rad on the left shoulder, or 0.91 τ − 0.95 N·m, would put the ZMP outside r_s
+#: 0.015 rad on the left shoulder would put the ZMP outside r_s, on the path out and back
 LOADED = 2.6
+#: where the torque lie starts: on the path out, 1.09 τ + 0.95 N·m puts the simulated robot's ZMP
+#: outside r_s from phase 3.35 to 8.95 (bridge.sim's statics, 0.8 phase apart); on the path back
+#: only from 4.95, and 0.91 τ − 0.95 N·m on neither before 11, so the test goes out
+PRESSED = 3.5
 
 
-def _run(stack: Stack, plan: schema.Plan, during=None) -> tuple[schema.State, dict[str, int]]:
+def _run(stack: Stack, plan: schema.Plan, during=None, lie_from: float = LOADED) -> tuple[schema.State, dict[str, int]]:
     """Approve the genuine plan, call `during` mid-stream; the state it ended in, and what was
     refused meanwhile (but as stale), by rule."""
     before = stack.state
@@ -66,7 +77,7 @@ def _run(stack: Stack, plan: schema.Plan, during=None) -> tuple[schema.State, di
     assert reply.accepted, reply.reason
     stack.wait_mode("EXECUTING")
     if during is not None:
-        wait_for(lambda: stack.state.phase >= LOADED, 10, f"the stream past phase {LOADED}")
+        wait_for(lambda: stack.state.phase >= lie_from, 10, f"the stream past phase {lie_from}")
         during()
     end = stack.wait_done(20)
     assert end.mode == "IDLE", (end.mode, end.fault)
@@ -171,8 +182,9 @@ SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URD
 
 
 def _unloading(c: schema.Command) -> dict:
+    # read by the arms' frictionless statics, this presses the edges with less than planned (see PRESSED)
     tau = schema.unpack(c.tau_ff, 8)
-    return {"tau_ff": schema.pack(0.91 * tau - 0.95 * np.sign(tau))}
+    return {"tau_ff": schema.pack(1.09 * tau + 0.95 * np.sign(tau))}
 
 
 MOTION_LIES = {
@@ -184,7 +196,8 @@ MOTION_LIES = {
     # stalled stream). It lifts the left forearm off its rim: the predicted ZMP refuses it then, as
     # it had to in CI, where one got through and the bridge faulted at 0.1536 m.
     "too fast on the path": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 0.015 * SHOULDER)}, "velocity", "zmp"),
-    # within the torque's tolerance (10% + 1 N·m): it unloads both rims, and only the physics tells
+    # within the torque's tolerance (10% + 1 N·m): it unloads both rims, and only the physics tells;
+    # on the path out, from PRESSED
     "torque that unloads the rims": (_unloading, "zmp", ""),
     "seq 2^62": (lambda c: {"seq": 2**62}, "seq", ""),
 }
@@ -192,11 +205,16 @@ MOTION_LIES = {
 
 @pytest.mark.parametrize("lie", MOTION_LIES)
 def test_forged_motion_is_refused_and_the_genuine_stream_goes_on(stack, liar, lie):
-    plan = _goal(stack)
+    torque = MOTION_LIES[lie][0] is _unloading
+    plan = _outbound(stack) if torque else _goal(stack)
     change, rule, backstop = MOTION_LIES[lie]
 
     sent = []
-    end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, change, rule)))
+
+    def lying() -> None:
+        sent.append(_lie_until_refused(stack, liar, change, rule))
+
+    end, refused = _run(stack, plan, lying, PRESSED if torque else LOADED)
     _stream_lies(refused, rule, sent[0], backstop)
 
 
