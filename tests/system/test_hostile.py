@@ -175,7 +175,9 @@ def test_forged_torques_are_refused_and_the_genuine_stream_goes_on(stack, liar, 
 
     sent = []
     end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, lie_in, "tau")))
-    _stream_lies(refused, "tau", sent[0])
+    # where the plan's torque is under ~1 N·m a joint (the planar arms' joints turn about the vertical,
+    # so gravity loads none), 2x is within the tolerance (10% + 1 N·m) and only the physics refuses it
+    _stream_lies(refused, "tau", sent[0], backstop="zmp")
 
 
 SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URDF's)
