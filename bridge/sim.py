@@ -94,7 +94,8 @@ class SimRobot:
         pin.computeJointJacobians(model, data, self.q)
         points = controller.hand_points(self.robot, self.scene, data)
         h_c = statics.hand_wrenches(points, (points[0] + points[1]) / 2, self.object_wrench)
-        tau_h = torque.object_torque(controller.hand_jacobians(self.robot, self.scene, data), h_c)
+        hand_jacobians = controller.hand_jacobians(self.robot, self.scene, data)
+        tau_h = torque.object_torque(hand_jacobians, h_c)
         unit = controller.supports(self.robot, data, self.candidates, np.ones(len(self.candidates)))
         gamma = np.zeros(len(self.candidates))
         # what the servos hold the arms' own weight with is no push on a support
@@ -104,7 +105,7 @@ class SimRobot:
             # τ = τ_g + τ_h: the arms hold the bar alone, as before the first contact; a touching link carries nothing
             return gamma, unit, points, h_c
         touching = [k for k, s in enumerate(unit) if s.geometry.phi <= CONTACT_TOLERANCE]
-        B = torque.squeeze_matrix(controller.hand_jacobians(self.robot, self.scene, data), points)
+        B = torque.squeeze_matrix(hand_jacobians, points)
         # the smallest set of touching supports that explains τ exactly: where supports are
         # redundant (a forearm on both edges of its port), the one the torque does not push carries nothing
         for size in range(1, len(touching) + 1):

@@ -95,7 +95,6 @@ class Evaluation:
         tau: (n,) N·m, by the Checker's law: τ = τ_g + τ_S + τ_h (the equilibrium), or τ_g + τ_S + N_S τ_h (Eq. 10).
         tau_support: (n,) N·m, Eq. 9: τ_S = J_Sᵀ f_S.
         tau_object: (n,) N·m, Eq. 7: τ_h = Jᵀ W_C⁺ h_o.
-        nullspace: (n, n), Eq. 11: N_S (what Eq. 10 projects τ_h with; the equilibrium does not).
         wall: (rule, clearance in m) per wall rule of the NLP, and a rim's crossing rows
             (inside its port, on the mesh, into the glovebox), ≥ 0 when it holds.
         tau_gravity: (n,) N·m, τ_g: the arms' own weight (0 for the planar arms).
@@ -113,7 +112,6 @@ class Evaluation:
     tau: np.ndarray
     tau_support: np.ndarray
     tau_object: np.ndarray
-    nullspace: np.ndarray
     wall: tuple[tuple[str, float], ...] = ()
     tau_gravity: np.ndarray | None = None
     grasp_error: float = 0.0
@@ -264,7 +262,7 @@ class Checker:
         out = np.asarray(self.fun(np.concatenate(packed))).ravel()
         h_c = [out[6 * i : 6 * i + 6] for i in range(len(hands))]
         zmp, fzmp = out[-4:-2], out[-2:]
-        tau, tau_s, tau_h, N_S, tau_g = controller.torques(self.law, robot, scene, data, jacobians, forces, gamma, h_c, q)
+        tau, tau_s, tau_h, tau_g = controller.torques(self.law, robot, scene, data, jacobians, forces, gamma, h_c, q)
         wall = []
         for rule in self.wall_rules:
             y = data.oMi[rule.joint].translation[1] if rule.joint is not None else data.oMf[rule.frame].translation[1]
@@ -288,7 +286,6 @@ class Checker:
             tau=tau,
             tau_support=tau_s,
             tau_object=tau_h,
-            nullspace=N_S,
             wall=tuple(wall + clearances),
             tau_gravity=tau_g,
             grasp_error=grasp,

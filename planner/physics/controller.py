@@ -89,20 +89,19 @@ CONTROLLERS = ("equilibrium", "paper")
 
 
 def torques(law: str, robot: Robot, scene: Scene, data: pin.Data, jacobians, forces, gamma: np.ndarray, h_c, q):
-    """(τ, τ_S, τ_h, N_S, τ_g) by `law`: τ = τ_g + τ_S + τ_h ("equilibrium") or τ_g + τ_S + N_S τ_h ("paper", Eq. 10).
+    """(τ, τ_S, τ_h, τ_g) by `law`: τ = τ_g + τ_S + τ_h ("equilibrium") or τ_g + τ_S + N_S τ_h ("paper", Eq. 10).
 
-    N_S (Eq. 11, over the supports γ loads above ACTIVE_FORCE) is returned for either
-    law, as what Eq. 10 would project with. Needs computeJointJacobians and
-    framesForwardKinematics on data.
+    N_S (Eq. 11) is over the supports γ loads above ACTIVE_FORCE, and only Eq. 10 needs it:
+    the stream calls this at its rate. Needs computeJointJacobians and framesForwardKinematics on data.
     """
     tau_s = torque.support_torque(jacobians, forces, robot.nq)
     tau_h = torque.object_torque(hand_jacobians(robot, scene, data), h_c)
-    N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
     tau_g = gravity_torque(robot, scene, data, q)
     if law == "equilibrium":
-        return torque.equilibrium(tau_g, tau_s, tau_h), tau_s, tau_h, N_S, tau_g
+        return torque.equilibrium(tau_g, tau_s, tau_h), tau_s, tau_h, tau_g
     if law == "paper":
-        return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, N_S, tau_g
+        N_S = torque.support_nullspace([J for J, g in zip(jacobians, gamma) if g > ACTIVE_FORCE], robot.nq)
+        return tau_g + torque.joint_torques(tau_s, N_S, tau_h), tau_s, tau_h, tau_g
     raise ValueError(f"the torque law must be one of {CONTROLLERS}, got {law!r}")
 
 
