@@ -276,6 +276,10 @@ class Gui:
         self.fzmp_trail = s.add_point_cloud("/floor/fzmp_trail", np.zeros((1, 3)), RED, point_size=0.008, point_shape="circle")
         self.ghost_zmp = s.add_icosphere("/floor/preview_zmp", radius=0.014, color=GREEN, opacity=0.4, visible=False)
         self.ghost_fzmp = s.add_icosphere("/floor/preview_fzmp", radius=0.014, color=RED, opacity=0.4, visible=False)
+        # the approved plan's ZMP at the bridge's phase, while it executes: hollow and larger, so the
+        # measured ZMP shows inside it, and apart from the preview's ghost, which keeps stepping
+        self.planned_zmp = s.add_icosphere("/floor/planned_zmp", radius=0.03, color=GREEN, wireframe=True, visible=False)
+        s.add_label("/floor/planned_zmp/label", "planned ZMP", position=(0.0, 0.0, 0.04))
         # the bar, live and previewed, and the force arrows
         self.bar = s.add_line_segments("/bar", np.zeros((1, 2, 3)), BAR, **_px(8))
         self.ghost_bar = s.add_line_segments("/ghost_bar", np.zeros((1, 2, 3)), GHOST_BAR, **_px(6), visible=False)
@@ -534,6 +538,11 @@ class Gui:
             lines.append(f"bridge state {age_ms:.0f} ms old")
             fzmp = float(np.linalg.norm(live.fzmp - self.scene.zmp_desired))
             lines.append(f"ZMP {live.zmp_distance:.3f} m, FZMP {fzmp:.3f} m from the centre (r_s {self.scene.safe_radius})")
+            planned = sup.planned_zmp()
+            if planned is not None:
+                far = float(np.linalg.norm(planned - self.scene.zmp_desired))
+                lines.append(f"ZMP measured {live.zmp_distance:.3f} m, planned {far:.3f} m from the centre (hollow marker)")
+            lines.append(f"base tilt {np.degrees(live.tilt):.1f}°")
             if live.fault:
                 lines.append(f"**Last fault:** {live.fault}")
             if live.last_reject:
@@ -563,6 +572,10 @@ class Gui:
             t = self.trails[key]
             t.append(_floor(xy))
             trail.points = np.array(t)
+        planned = self.sup.planned_zmp()
+        self.planned_zmp.visible = planned is not None
+        if planned is not None:
+            self.planned_zmp.position = _floor(planned)
         active = live.gamma > SHOWN_FORCE
         for mark, on in zip(self.candidate_marks, active):
             mark.light(on)

@@ -101,6 +101,15 @@ class Preview:
         why = "; ".join(self.binding) or "no constraint named"
         return f"ends {100 * self.final_error:.1f} cm short of the target: {why}"
 
+    def zmp_at(self, phase: float) -> np.ndarray:
+        """(2,) m: the planned ZMP at a stream's phase, linear between waypoints (phase k is waypoint k − 1).
+
+        The path starts at the measured start_q, whose ZMP the plan does not carry: before
+        waypoint 0 (phase < 1, usually a tiny move) this is waypoint 0's; past the end, the last's.
+        """
+        at = np.arange(1, len(self.zmp) + 1)
+        return np.array([np.interp(phase, at, self.zmp[:, i]) for i in range(2)])
+
     @classmethod
     def of(cls, plan: schema.Plan, n: int, k: int, digest: str = "") -> Preview:
         u = schema.unpack
@@ -160,6 +169,8 @@ class Live:
     fzmp: np.ndarray
     zmp_distance: float
     hands: np.ndarray
+    phase: float  # along the approved plan's path: 0 at its start_q, k at waypoint k − 1
+    tilt: float  # rad, ≥ 0: the base's tilt from its starting orientation
     object: np.ndarray  # (3,) m, the bar's centre
     plan_id: str
     fault: str
@@ -181,6 +192,8 @@ class Live:
             fzmp=u(st.fzmp, 2, "fzmp"),
             zmp_distance=st.zmp_distance,
             hands=u(st.hands, (2, 3), "hands"),
+            phase=st.phase,
+            tilt=st.tilt,
             object=u(st.object, 3, "object"),
             plan_id=st.plan_id,
             fault=st.fault,
@@ -559,6 +572,14 @@ class Supervisor:
             if p is not None and p.goal_id == self.goal_id and not (self.done and self.done[0] == p.plan_id):
                 return View.PREVIEW
             return View.IDLE
+
+    def planned_zmp(self) -> np.ndarray | None:
+        """(2,) m: where the approved plan puts the ZMP at the bridge's phase, while the bridge follows it; else None."""
+        with self.lock:
+            live, p = self.live, self.preview
+            if live is None or live.mode not in MOVING or p is None or p.plan_id != live.plan_id:
+                return None
+            return p.zmp_at(live.phase)
 
     def outcome(self) -> str:
         """Where the last executed plan left the bar, and how far from its target; "" before one."""

@@ -27,6 +27,8 @@ class Measurement:
     fzmp: np.ndarray  # (2,) m
     object: np.ndarray  # (3,) m, the bar's centre
     hands: np.ndarray  # (2, 3) m, the palms
+    #: rad, ≥ 0: the angle between the base's z axis now and at the start; 0 for a base that cannot move (bridge.sim's)
+    tilt: float = 0.0
 
 
 class Backend(Protocol):

@@ -303,6 +303,7 @@ class Bridge:
             zmp_distance=float(np.linalg.norm(m.zmp - self.scene.zmp_desired)),
             object=schema.pack(m.object),
             hands=schema.pack(m.hands),
+            tilt=float(m.tilt),
             **guarded,
         )
         self.state_seq += 1

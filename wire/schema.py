@@ -57,6 +57,8 @@ Stamp = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]  # ns
 #: float64 bytes: 4096 numbers at most, above any array a message declares
 Array = Annotated[bytes, msgspec.Meta(max_length=8 * 4096)]
 Phase = Annotated[float, msgspec.Meta(ge=0.0, le=float(MAX_WAYPOINTS))]
+#: rad, the angle between two directions: a NaN or infinity fails the bounds
+Angle = Annotated[float, msgspec.Meta(ge=0.0, le=math.pi)]
 
 
 class Mode(enum.StrEnum):
@@ -279,6 +281,9 @@ class State(Message):
     last_reject: Text
     #: every refusal since start (commands, plans, approvals, resets), by the rule that refused it
     refusals: Annotated[dict[Name, Count], msgspec.Meta(max_length=64)] = {}
+    #: rad, the angle between the base's z axis now and at the start (0 where the base cannot move);
+    #: a default, so recordings from before it decode
+    tilt: Angle = 0.0
 
 
 class ReachMap(Message):

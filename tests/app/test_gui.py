@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 import viser
 
-from app.gui import Body, Gui
+from app.gui import FLOOR_Z, Body, Gui
 from app.login import serve
 from app.supervisor import Supervisor
 from app.users import Role, User
@@ -164,6 +164,31 @@ def test_live_state_draws_forces_and_trails(gui):
     assert not g.labels[0].visible
     assert g.candidate_marks[1].handle.color == (255, 140, 0) and g.candidate_marks[0].handle.color != (255, 140, 0)
     assert "FZMP" in g.status.content
+
+
+def test_while_executing_the_planned_zmp_at_the_phase_is_drawn_beside_the_measured(gui):
+    g, sup, actions = gui
+    sup.connected("1")
+    goal = sup.release_goal("1", [0.0, 0.9])
+    sup.on_plan(_plan(goal.goal_id, zmp=[[0.0, 0.0], [0.0, 0.04], [0.02, 0.06]]))
+    g._approve(_event("1"))
+    sup.on_state(_state("EXECUTING", plan_id="p1", phase=2.5, tilt=np.radians(1.5)))
+    g.refresh()
+    planned = np.array([0.01, 0.05])  # phase k is waypoint k − 1: halfway from waypoint 1 to 2
+    assert g.planned_zmp.visible
+    np.testing.assert_allclose(g.planned_zmp.position, [*planned, FLOOR_Z])
+    far = np.linalg.norm(planned - g.scene.zmp_desired)
+    assert f"ZMP measured 0.100 m, planned {far:.3f} m from the centre" in g.status.content, g.status.content
+    assert "base tilt 1.5°" in g.status.content
+    # before waypoint 0 the plan carries no ZMP of its own start: waypoint 0's; past the end, the last's
+    np.testing.assert_allclose([sup.preview.zmp_at(0.5), sup.preview.zmp_at(3.0)], [[0.0, 0.0], [0.02, 0.06]])
+    sup.on_state(_state("EXECUTING", plan_id="p9", phase=1.0))  # not the plan this GUI previewed: nothing to compare
+    g.refresh()
+    assert not g.planned_zmp.visible and "ZMP measured" not in g.status.content
+    sup.on_state(_state("IDLE"))
+    g.refresh()
+    assert not g.planned_zmp.visible and "ZMP measured" not in g.status.content
+    assert "base tilt 0.0°" in g.status.content
 
 
 def test_a_busy_gui_port_is_an_error_not_a_move():

@@ -101,6 +101,14 @@ def test_replay_shows_the_recorded_states(recorded, planner):
     assert any("approved for test" in e for e in tl.events) and any("abort by test" in e for e in tl.events)
 
 
+def test_a_state_recorded_before_the_tilt_reads_back_level(recorded):
+    path, _, _ = recorded
+    state = next(r.message for r in recording.read(path) if r.topic == "state")
+    data = recording.to_json(state)
+    del data["tilt"]
+    assert recording.from_json(schema.State, data) == state and state.tilt == 0.0
+
+
 def test_replay_cannot_command(recorded, monkeypatch):
     import zenoh
 

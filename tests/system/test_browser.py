@@ -112,6 +112,9 @@ def _flow(page, stack: Stack, world) -> None:
     page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
     wait_for(lambda: _fzmp(page.inner_text("body")) > before + 0.01, 10, "the FZMP to move")
     assert any(s.mode == "EXECUTING" for s in states)
+    # the plan's ZMP at the bridge's phase beside the measured one, and the base's tilt (the simulated base is fixed)
+    page.get_by_text(re.compile(r"ZMP measured \d\.\d{3} m, planned \d\.\d{3} m from the centre")).wait_for(timeout=5_000)
+    page.get_by_text("base tilt 0.0°").wait_for(timeout=5_000)
     page.screenshot(path=ARTIFACTS / "3-executing.png")
 
     # 6. to its end: the heading says IDLE, the plan is done and its ghost gone, and the bar is at the target

@@ -1,3 +1,5 @@
+import math
+
 import msgspec
 import numpy as np
 import pytest
@@ -70,6 +72,9 @@ def _state(**kw) -> schema.State:
         (dict(plan_id="p" * 65), "length <= 64"),
         (dict(seq=-1), ">= 0"),
         (dict(phase=float("nan")), ">= 0.0"),
+        (dict(tilt=float("nan")), ">= 0.0"),
+        (dict(tilt=-0.1), ">= 0.0"),
+        (dict(tilt=float("inf")), "<= 3.14"),
         (dict(clamped=["j"] * 33), "length <= 32"),
     ],
 )
@@ -77,6 +82,13 @@ def test_every_array_has_its_declared_shape_and_every_string_its_bound(change, w
     assert schema.decode(schema.State, schema.encode(_state())) == _state()
     with pytest.raises(WireError, match=words):
         schema.decode(schema.State, schema.encode(_state(**change)))
+
+
+def test_the_tilt_round_trips_and_a_state_from_before_it_decodes_level():
+    assert schema.decode(schema.State, schema.encode(_state(tilt=0.25))).tilt == 0.25
+    old = msgspec.to_builtins(_state(), builtin_types=(bytes,))
+    del old["tilt"]
+    assert schema.decode(schema.State, msgspec.msgpack.encode(old)).tilt == 0.0
 
 
 def test_a_plans_dimensions_are_its_joint_and_contact_names():
@@ -143,7 +155,7 @@ def _largest() -> list[schema.Message]:
         _state(
             seq=big, stamp_ns=big, mode_since_ns=big, plan_id=name, q=z(np.zeros(n)), tau=z(np.zeros(n)),
             contact_forces=z(np.zeros((k, 3))), contact_points=z(np.zeros((k, 3))), gamma=z(np.zeros(k)), fault=text,
-            clamped=[name] * n, accepted=big, rejected=big, last_reject=text, refusals=counts,
+            clamped=[name] * n, accepted=big, rejected=big, last_reject=text, refusals=counts, tilt=math.pi,
         ),
         schema.Status(process=name, stamp_ns=big, state=name, text=text, counters=dict(list(counts.items())[:16])),
         schema.ReachMap(
