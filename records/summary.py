@@ -7,12 +7,18 @@ integer phase), through the same `planner.report.figures` as `glovebox plan`; th
 link geometry comes from Pinocchio at the measured q, the forces, torques, ZMP and
 FZMP are the bridge's measurements. The summary gives the ZMP margin, the peak
 support force and torque, the faults, aborts and refusals, and who approved.
+
+It sets the motion against the approved plan (the recorded `plan` whose digest the
+approval names), waypoint by waypoint (`Deviation`): a backend that does not
+reproduce the plan by construction (a physics simulation, the robot) shows where
+and by how much its ZMP, supports, bar and joints left it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +65,145 @@ def _samples(states: list[recording.Record]) -> list[recording.Record]:
     return out
 
 
+#: N: a planned support under this is too small for its relative error to mean anything
+LOADED = 5.0
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """Planned against measured at one waypoint the motion reached.
+
+    Waypoint i is planned at phase i + 1 (phase 0 is the plan's start_q); it is set
+    against the first measured state at or past that phase, so the measurement may
+    be up to one state period further along the path (`phase`), and the errors carry
+    that lag too: on the paper's path, 0.015 of a segment past the waypoint where the
+    supports ramp fastest is 0.7 mm of ZMP with the plan reproduced exactly. Positions
+    are in the world frame; every error is the magnitude of measured − planned, so >= 0.
+    """
+
+    waypoint: int  # index in the plan's waypoints
+    phase: float  # of the measured state, >= waypoint + 1
+    zmp_planned_m: tuple[float, float]  # (x, y)
+    zmp_measured_m: tuple[float, float]
+    zmp_distance_planned_m: float  # from the centre (scene.zmp_desired), as State.zmp_distance
+    zmp_distance_measured_m: float
+    zmp_error_m: float  # |ZMP measured − planned|
+    gamma_planned_n: tuple[float, ...]  # per contact candidate, >= 0
+    gamma_measured_n: tuple[float, ...]
+    gamma_error_n: float  # max over the candidates of |γ measured − planned|
+    gamma_worst: str  # the candidate of gamma_error_n
+    #: max of |γ measured − planned| / γ planned over the candidates the plan loads (> LOADED N); None: it loads none
+    gamma_relative: float | None
+    object_planned_m: tuple[float, float, float]  # the bar's centre
+    object_measured_m: tuple[float, float, float]
+    object_error_m: float  # |measured − planned|
+    tracking_error_rad: float  # |q measured − q planned|∞
+    tracking_joint: str  # the joint of tracking_error_rad
+
+
+#: the errors a Deviation gives, each summed up over the waypoints by `spread`
+ERRORS = ("zmp_error_m", "gamma_error_n", "gamma_relative", "object_error_m", "tracking_error_rad")
+
+
+@dataclass(frozen=True)
+class Spread:
+    """One error over the waypoints, in its unit: the largest and the RMS."""
+
+    max: float
+    rms: float
+
+
+def spread(rows: list[Deviation], error: str) -> Spread | None:
+    """`error` (one of ERRORS) over rows; None when no row has it."""
+    v = np.array([x for x in (getattr(r, error) for r in rows) if x is not None])
+    return Spread(float(v.max()), float(np.sqrt(np.mean(v**2)))) if v.size else None
+
+
+def approved_plan(records: list[recording.Record], approval: schema.Approval) -> schema.Plan | None:
+    """The recorded plan whose bytes the approval's digest names; None when it was not recorded.
+
+    Its bytes are its encoding again: a recording gives the wire's Struct back exactly,
+    and msgpack encodes a Struct one way.
+    """
+    for r in records:
+        if r.topic == "plan" and r.message.plan_id == approval.plan_id:
+            if schema.digest(schema.encode(r.message)) == approval.digest:
+                return r.message
+    return None
+
+
+def deviations(plan: schema.Plan, samples: list[schema.State], centre: np.ndarray) -> list[Deviation]:
+    """Each waypoint the motion reached against the first state at or past its phase (`_samples`)."""
+    n, k = len(plan.joint_names), len(plan.contact_names)
+    rows: list[Deviation] = []
+    for st in samples:
+        i = int(np.floor(st.phase)) - 1
+        if not 0 <= i < len(plan.waypoints) or (rows and i <= rows[-1].waypoint):
+            continue  # phase 0 is the start, and the state it ended in may fall between waypoints
+        w = plan.waypoints[i]
+        z_p, z_m = schema.unpack(w.zmp, 2), schema.unpack(st.zmp, 2)
+        g_p, g_m = schema.unpack(w.gamma, k), schema.unpack(st.gamma, k)
+        o_p, o_m = schema.unpack(w.object, 3), schema.unpack(st.object, 3)
+        dq = np.abs(schema.unpack(st.q, n) - schema.unpack(w.q, n))
+        dg = np.abs(g_m - g_p)
+        loaded = g_p > LOADED
+        rows.append(
+            Deviation(
+                waypoint=i,
+                phase=st.phase,
+                zmp_planned_m=tuple(z_p.tolist()),
+                zmp_measured_m=tuple(z_m.tolist()),
+                zmp_distance_planned_m=float(np.linalg.norm(z_p - centre)),
+                zmp_distance_measured_m=float(np.linalg.norm(z_m - centre)),
+                zmp_error_m=float(np.linalg.norm(z_m - z_p)),
+                gamma_planned_n=tuple(g_p.tolist()),
+                gamma_measured_n=tuple(g_m.tolist()),
+                gamma_error_n=float(dg.max(initial=0.0)),
+                gamma_worst=plan.contact_names[int(np.argmax(dg))] if k else "",
+                gamma_relative=float((dg[loaded] / g_p[loaded]).max()) if loaded.any() else None,
+                object_planned_m=tuple(o_p.tolist()),
+                object_measured_m=tuple(o_m.tolist()),
+                object_error_m=float(np.linalg.norm(o_m - o_p)),
+                tracking_error_rad=float(dq.max()),
+                tracking_joint=plan.joint_names[int(np.argmax(dq))],
+            )
+        )
+    return rows
+
+
+def _versus_lines(plan: schema.Plan, rows: list[Deviation]) -> list[str]:
+    """The text table of `deviations`."""
+    if not rows:
+        return ["  planned against measured: the motion reached no waypoint"]
+    xy = "({:+.4f}, {:+.4f}) {:.4f}".format
+    lines = [
+        f"  planned against measured at each waypoint reached (plan {plan.plan_id}; errors |measured − planned|):",
+        f"    wp  phase  {'ZMP planned (x, y) r':25}  {'measured (x, y) r':25}  ΔZMP m  Δbar m  |Δq|∞ rad (joint)",
+        *(
+            f"    {r.waypoint:2d}  {r.phase:5.2f}  {xy(*r.zmp_planned_m, r.zmp_distance_planned_m)}  "
+            f"{xy(*r.zmp_measured_m, r.zmp_distance_measured_m)}  {r.zmp_error_m:.4f}  {r.object_error_m:.4f}  "
+            f"{r.tracking_error_rad:.4f} ({r.tracking_joint})"
+            for r in rows
+        ),
+        "    γ planned/measured, N: " + ", ".join(f"[{c}] {name}" for c, name in enumerate(plan.contact_names)),
+    ]
+    for r in rows:
+        cells = " ".join(f"[{c}] {p:5.1f}/{m:5.1f}" for c, (p, m) in enumerate(zip(r.gamma_planned_n, r.gamma_measured_n)))
+        rel = "-" if r.gamma_relative is None else f"{100 * r.gamma_relative:.1f}%"
+        lines.append(f"    {r.waypoint:2d}  {cells}  worst Δ {r.gamma_error_n:.2f} N ({r.gamma_worst}), relative {rel}")
+
+    def both(error: str, fmt: str, unit: str, scale: float = 1.0) -> str:
+        s = spread(rows, error)
+        return "-" if s is None else f"{scale * s.max:{fmt}} / {scale * s.rms:{fmt}}{unit}"
+
+    lines.append(
+        f"    max / RMS over the waypoints: ZMP {both('zmp_error_m', '.4f', ' m')}; γ {both('gamma_error_n', '.2f', ' N')}, "
+        f"relative {both('gamma_relative', '.1f', '%', 100)}; bar {both('object_error_m', '.4f', ' m')}; "
+        f"q {both('tracking_error_rad', '.4f', ' rad')}"
+    )
+    return lines
+
+
 def report(path: Path, out: Path, scene_name: str | None = None) -> str:
     """The figures and summary of a recording, checked against its own scene (or `scene_name`)."""
     records = list(recording.read(path))
@@ -69,8 +214,9 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
     checker = Checker(robot, scene, candidates, grasp=world.grasp)
     approval, states = _motion(records)
     n, k = robot.nq, len(candidates)
+    samples = _samples(states)
     steps = []
-    for r in _samples(states):
+    for r in samples:
         st = r.message
         q, gamma = schema.unpack(st.q, n), schema.unpack(st.gamma, k)
         # the geometry from Pinocchio at the measured q; the forces, ZMP, FZMP and torques as measured
@@ -94,6 +240,15 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
     gammas = np.array([schema.unpack(s.gamma, k) for s in every])
     taus = np.array([schema.unpack(s.tau, n) for s in every])
     peak_joint = int(np.argmax(np.max(np.abs(taus), axis=0) / robot.effort_limit))
+    plan = approved_plan(records, approval.message)
+    rows = [] if plan is None else deviations(plan, [r.message for r in samples], scene.zmp_desired)
+    versus = None  # the approved plan not in the recording (the recorder started after its preview)
+    if plan is not None:
+        versus = {
+            "plan_digest": approval.message.digest,
+            "waypoints": [dataclasses.asdict(r) for r in rows],
+            **{error: dataclasses.asdict(s) if (s := spread(rows, error)) else None for error in ERRORS},
+        }
     summary = {
         "recording": str(path),
         "plan_id": approval.message.plan_id,
@@ -108,6 +263,9 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         "peak_torque_norm_nm": float(np.linalg.norm(taus, axis=1).max()),
         "peak_torque_joint": robot.joint_names[peak_joint],
         "peak_torque_joint_nm": float(np.abs(taus[:, peak_joint]).max()),
+        # a backend that measures no base tilt (the quasi-static one: its base is fixed) gives 0
+        "tilt_max_deg": float(np.degrees(max(abs(getattr(s, "tilt", 0.0)) for s in every))),
+        "planned_vs_measured": versus,
         "faults": [{"mode": r.message.mode, "fault": r.message.fault} for r in records if r.topic == "faults"],
         "aborts": [{"who": r.message.who, "reason": r.message.reason} for r in records if r.topic == "abort"],
         "refusals": [
@@ -132,6 +290,8 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         f"margin {summary['zmp_margin_min_m']:.4f} m to r_s",
         f"  peak support force {summary['peak_support_force_n']:.1f} N; peak ‖τ‖ {summary['peak_torque_norm_nm']:.1f} N·m "
         f"(worst joint {summary['peak_torque_joint']} {summary['peak_torque_joint_nm']:.1f} N·m)",
+        f"  base tilt: at most {summary['tilt_max_deg']:.2f}°",
+        *(_versus_lines(plan, rows) if plan else ["  planned against measured: the approved plan is not in the recording"]),
         f"  faults: {'; '.join(f['fault'] for f in summary['faults']) or 'none'}",
         f"  aborts: {'; '.join(a['who'] + ': ' + a['reason'] for a in summary['aborts']) or 'none'}",
         f"  refused approvals: {len(summary['refusals'])}; rejected commands: {summary['rejected_commands']}",

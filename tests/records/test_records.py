@@ -1,5 +1,6 @@
 """Recording a real run over Zenoh, reading it back, replaying and reporting it."""
 
+import json
 import signal
 import threading
 import time
@@ -21,6 +22,12 @@ from records.summary import report
 from wire import schema
 
 TARGET = [0.0, 1.02]
+#: m: the planned-vs-measured ZMP of a nominal run on the quasi-static backend stays under this. That
+#: backend reproduces the plan, so all it shows is the sampling: the first state at or past a waypoint's
+#: phase is up to 0.03 of a segment on. Over the first waypoints (this module's run aborts at about phase
+#: 2.5) that moves it 1-2 µm; over the whole path up to 0.7 mm where the supports ramp fastest (RMS
+#: 0.01-0.21 mm, five runs). A bar 0.1 kg heavier than planned moves it 0.7-1.3 mm at every waypoint, RMS 1.0 mm.
+ZMP_NOMINAL = 5e-4
 
 
 @pytest.fixture(scope="module")
@@ -133,14 +140,56 @@ def test_report_summarises_the_motion(recorded, tmp_path):
     path, plan, _ = recorded
     text = report(path, tmp_path)
     assert f"Motion of plan {plan.plan_id}, approved by test" in text
-    import json
-
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["ended_in"] == "ABORTED" and 0 < s["end_phase"] < len(plan.waypoints)
     assert s["aborts"] == [{"who": "test", "reason": "recorded abort"}]
     assert s["zmp_margin_min_m"] >= 0 and s["peak_support_force_n"] > 0
     for name in ("configurations.png", "zmp.png", "forces.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_report_sets_the_motion_against_the_approved_plan(recorded, tmp_path, monkeypatch):
+    path, plan, _ = recorded
+    text = report(path, tmp_path)
+    versus = json.loads((tmp_path / "summary.json").read_text())["planned_vs_measured"]
+    rows = versus["waypoints"]
+    assert versus["plan_digest"] == schema.digest(schema.encode(plan)) and len(rows) >= 2  # aborted at about phase 2.5
+    for r in rows:
+        w = plan.waypoints[r["waypoint"]]
+        assert r["phase"] >= r["waypoint"] + 1
+        np.testing.assert_array_equal(r["zmp_planned_m"], schema.unpack(w.zmp, 2))
+        np.testing.assert_array_equal(r["gamma_planned_n"], schema.unpack(w.gamma, 4))
+    assert versus["zmp_error_m"]["max"] <= ZMP_NOMINAL
+    assert versus["zmp_error_m"]["rms"] <= versus["zmp_error_m"]["max"]
+    assert "planned against measured at each waypoint reached" in text and "max / RMS over the waypoints: ZMP" in text
+    assert "base tilt: at most 0.00°" in text  # the quasi-static backend's base does not tilt
+    without_plan = [r for r in recording.read(path) if r.topic != "plan"]  # a recorder started after the preview
+    monkeypatch.setattr(recording, "read", lambda _: iter(without_plan))
+    assert "the approved plan is not in the recording" in report(path, tmp_path)
+    assert json.loads((tmp_path / "summary.json").read_text())["planned_vs_measured"] is None
+
+
+@pytest.mark.slow  # ~15 s: a whole recorded motion
+def test_a_heavier_bar_than_planned_shows_in_the_report(tmp_path):
+    # 12.1 kg for the planned 12: the paper's start holds the ZMP 2 mm inside r_s, so 0.2 kg more faults at once
+    stack = Stack(tmp_path, segment_time=0.4, bridge_args=["--bar-mass", "12.1"])
+    try:
+        stack.start("recorder", ["record", "--prefix", stack.prefix, "--connect", stack.router, "--out", str(tmp_path / "rec")])
+        wait_for(lambda: stack.alive.get("recorder"), 30, "the recorder")
+        plan = stack.goal(7, TARGET)
+        assert stack.approve(plan.plan_id).accepted
+        stack.wait_mode("EXECUTING")
+        stack.wait_done(60)
+        time.sleep(0.3)
+        stack.kill("recorder", signal.SIGTERM)
+    finally:
+        stack.close()
+    (path,) = (tmp_path / "rec").glob("*.mcap")
+    report(path, tmp_path / "report")
+    versus = json.loads((tmp_path / "report" / "summary.json").read_text())["planned_vs_measured"]
+    assert len(versus["waypoints"]) == len(plan.waypoints)
+    # all along the path, not at one waypoint: the heavier bar pulls the measured ZMP off the plan's
+    assert versus["zmp_error_m"]["rms"] > ZMP_NOMINAL
 
 
 @pytest.mark.slow  # ~6 s: a recorder process killed and read back
