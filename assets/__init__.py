@@ -6,6 +6,7 @@ installed `glovebox` finds them from any directory, not only from a clone.
 
 from __future__ import annotations
 
+import os
 from importlib.resources import files
 from pathlib import Path
 
@@ -20,3 +21,11 @@ def shown(path: Path) -> str:
         return str(Path(ROOT.name) / Path(path).resolve().relative_to(ROOT.resolve()))
     except ValueError:
         return str(path)
+
+
+def cache_dir() -> Path:
+    """Where what is derived from these files is kept (compiled NLPs, converted meshes):
+    $GLOVEBOX_CACHE, else $XDG_CACHE_HOME/glovebox, else ~/.cache/glovebox."""
+    if "GLOVEBOX_CACHE" in os.environ:
+        return Path(os.environ["GLOVEBOX_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "glovebox"

@@ -1,9 +1,10 @@
 """The one interface between the bridge and a robot.
 
-The bridge's safety logic talks only to a Backend. The default is `bridge.sim.SimRobot`;
-a real Valkyrie backend would implement the same four methods on IHMC's controller
-API (whole-body joint-space messages in, robot configuration data and foot
-force/torque sensors out).
+The bridge's safety logic talks only to a Backend: the quasi-static model
+(`bridge.sim.SimRobot`) or MuJoCo's dynamics (`bridge.engine.robot.EngineRobot`). A real
+Valkyrie backend would implement the same four methods on IHMC's controller API
+(whole-body joint-space messages in, robot configuration data and foot force/torque
+sensors out).
 """
 
 from __future__ import annotations

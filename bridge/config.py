@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from bridge.engine.config import EngineConfig
 from bridge.safety import Rules
 from planner.scene import DEFAULT_SCENE
 from wire.keys import DEFAULT_PREFIX
@@ -20,7 +21,11 @@ class BridgeConfig:
     scene: str = DEFAULT_SCENE
     state_hz: float = 100.0  # the required minimum: each state costs a measurement, 0.35 ms holding the GIL
     rules: Rules = Rules()
-    backend: str = "sim"  # one of bridge.service.BACKENDS
+    backend: str = "quasistatic"  # one of bridge.service.BACKENDS
+    engine: EngineConfig = EngineConfig()  # the mujoco backend's
+    #: TEST ONLY: the measured ZMP outside r_s does not fault (to see a robot tip); honoured only with
+    #: GLOVEBOX_UNSAFE_TEST=1 in the environment, so no flag alone can switch the product's last check off
+    zmp_fault: bool = True
     bar_mass: float | None = None  # simulated bar, kg; None: the scene's
     q_noise: float = 0.0  # simulated joint sensor noise, rad (std)
     force_noise: float = 0.0  # simulated support-force sensor noise, N (std)

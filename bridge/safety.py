@@ -116,6 +116,7 @@ class Decision:
     tau: np.ndarray | None = None
     clamped: list[str] = field(default_factory=list)
     final: bool = False
+    t: float = 0.0  # s, the command's stream time (seq / rate): where a lock-step engine advances to
 
 
 @dataclass
@@ -338,7 +339,7 @@ class Guard:
             self.mode = Mode.EXECUTING
             if final and phase >= plan.last - 1e-9:
                 self.mode, self.stream, self.plan_id = Mode.IDLE, None, ""
-            return Decision(True, q=q_des, tau=tau, clamped=self.clamped, final=self.mode == Mode.IDLE)
+            return Decision(True, q=q_des, tau=tau, clamped=self.clamped, final=self.mode == Mode.IDLE, t=stream_ns / 1e9)
 
     def snapshot(self) -> dict:
         """The guard's fields of a State (wire.schema.State), read as one under the lock."""

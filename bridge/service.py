@@ -14,6 +14,7 @@ the robot's interface latches FAULT and holds, with the bridge's own holding tor
 from __future__ import annotations
 
 import collections
+import os
 import threading
 import time
 import traceback
@@ -58,8 +59,29 @@ def simulated(world: World, cfg: BridgeConfig) -> Backend:
     )
 
 
-#: the robot interfaces the bridge can drive, by --backend name
-BACKENDS = {"sim": simulated}
+def engine(world: World, cfg: BridgeConfig) -> Backend:
+    """The robot in MuJoCo (bridge.engine), at the world's initial grasp."""
+    from bridge.engine.robot import EngineRobot  # MuJoCo and the meshes: only for this backend
+
+    return EngineRobot(
+        world.robot,
+        world.scene,
+        world.candidates,
+        world.q_start,
+        cfg.engine,
+        bar_mass=cfg.bar_mass,
+        q_noise=cfg.q_noise,
+        force_noise=cfg.force_noise,
+        seed=cfg.seed,
+        fail_after=cfg.fail_after,
+    )
+
+
+#: the robot interfaces the bridge can drive, by --backend name: the quasi-static model (bridge.sim),
+#: the fast check of the plan against its own statics; MuJoCo's dynamics (bridge.engine), the judge
+BACKENDS = {"quasistatic": simulated, "mujoco": engine}
+#: the environment variable without which BridgeConfig.zmp_fault=False is refused
+UNSAFE_TEST = "GLOVEBOX_UNSAFE_TEST"
 
 
 def _guarded(method):
@@ -84,6 +106,8 @@ class Bridge:
         self.robot, self.scene, self.candidates = world.robot, world.scene, world.candidates
         if cfg.backend not in BACKENDS:
             raise BridgeError(f"backend {cfg.backend!r} is not one of {sorted(BACKENDS)}")
+        if not cfg.zmp_fault and os.environ.get(UNSAFE_TEST) != "1":
+            raise BridgeError(f"the measured ZMP's fault can be switched off only in a test ({UNSAFE_TEST}=1)")
         self.backend: Backend = BACKENDS[cfg.backend](world, cfg)
         self.guard = Guard.of(world, cfg.rules)
         self.verifier = Verifier(world)
@@ -150,7 +174,7 @@ class Bridge:
         with self.guard.lock:
             d = self.guard.command(msg.seq, msg.stamp_ns, msg.plan_id, q_des, tau_ff, msg.phase, msg.final, now)
             if d.accepted:
-                self._robot("command", self.backend.command, d.q, d.tau)
+                self._robot("command", self.backend.command, d.q, d.tau, d.t)
         if self._n_stats < len(self._stats):
             self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, received, time.perf_counter_ns() - t0)
             self._n_stats += 1
@@ -162,6 +186,10 @@ class Bridge:
             more = f" (and {before} more clamped commands since the last such line)" if before else ""
             self.log(f"cmd seq {msg.seq}: torque clamped to the effort limits on {', '.join(d.clamped)}{more}")
         if d.final:
+            # the last command's torque stays the plan's; the bridge's own holds it there from now on
+            m = self._robot("measure", self.backend.measure)
+            if m is not None:
+                self._robot("hold", self.backend.hold, self.hold_controller(m.q, self.guard.support))
             self.status(f"plan {msg.plan_id} executed to its last waypoint")
             self.events.set()
 
@@ -315,7 +343,7 @@ class Bridge:
         if m is None:
             return self.measured
         self.measured = m
-        fault = self.guard.check_zmp(float(np.linalg.norm(m.zmp - self.scene.zmp_desired)))
+        fault = self.guard.check_zmp(float(np.linalg.norm(m.zmp - self.scene.zmp_desired))) if self.cfg.zmp_fault else ""
         if fault:
             self._hold(fault)  # and the next loop publishes the FAULT at once
         return m
@@ -378,3 +406,6 @@ class Bridge:
         if self.cfg.stats:
             np.save(self.cfg.stats, self._stats[: self._n_stats])
             np.save(self.cfg.stats.with_suffix(".gaps.npy"), self._gaps[: self._n_gaps])
+            clock = getattr(self.backend, "clock", None)  # an engine's: its steps' cost and its real-time factor
+            if clock is not None:
+                np.save(self.cfg.stats.with_suffix(".engine.npy"), clock())

@@ -76,7 +76,7 @@ class SimRobot:
         if self.fail_after is not None and self.commands >= self.fail_after:
             raise ConnectionError(f"simulated: the robot's interface stopped answering after {self.fail_after} commands")
 
-    def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
+    def command(self, q_des: np.ndarray, tau: np.ndarray, t: float | None = None) -> None:
         self.commands += 1
         self._alive()
         self.q = np.array(q_des, dtype=float)

@@ -18,6 +18,7 @@ import numpy as np
 from app.config import AppConfig
 from app.errors import AppError
 from bridge.config import BridgeConfig
+from bridge.engine.config import EngineConfig
 from bridge.errors import BridgeError
 from bridge.safety import Rules
 from glovebox.errors import UpError
@@ -159,6 +160,14 @@ def _bridge(args) -> int:
         force_noise=args.force_noise,
         seed=args.seed,
         fail_after=args.fail_after,
+        engine=EngineConfig(
+            lockstep=args.lockstep,
+            supports=not args.no_supports,
+            push=args.push,
+            push_at_s=args.push_at,
+            viewer=args.viewer,
+        ),
+        zmp_fault=not args.no_zmp_fault,
         stats=Path(args.stats) if args.stats else None,
         cpus_awake=not args.let_cpus_sleep,
     )
@@ -263,7 +272,22 @@ def _bridge_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--path-tolerance", type=float, default=r.path_tolerance, help="rad a command may stray from the approved path"
     )
-    p.add_argument("--backend", default=c.backend, help="the robot interface (default %(default)s)")
+    e = EngineConfig()
+    p.add_argument(
+        "--backend",
+        choices=["quasistatic", "mujoco"],
+        default=c.backend,
+        help="the robot: the quasi-static model, or MuJoCo's dynamics (default %(default)s)",
+    )
+    p.add_argument("--viewer", action="store_true", help="mujoco: MuJoCo's viewer window (needs a display)")
+    p.add_argument(
+        "--lockstep", action="store_true", help="mujoco: the engine advances with the command stream, not the wall clock"
+    )
+    p.add_argument("--push", type=float, default=e.push, metavar="N", help="mujoco: push the bar forward with N newtons...")
+    p.add_argument("--push-at", type=float, default=e.push_at_s, metavar="S", help="...from S s into each stream, for 0.2 s")
+    # test-only: a world with nothing to lean on, and (with GLOVEBOX_UNSAFE_TEST=1) no ZMP fault
+    p.add_argument("--no-supports", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--no-zmp-fault", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--bar-mass", type=float, help="simulated bar mass, kg (default: the scene's)")
     p.add_argument("--q-noise", type=float, default=c.q_noise, help="simulated joint sensor noise, rad (std)")
     p.add_argument("--force-noise", type=float, default=c.force_noise, help="simulated support-force sensor noise, N (std)")

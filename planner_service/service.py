@@ -204,7 +204,10 @@ class PlannerService:
         if not self.state_seen.wait(STATE_WAIT_S):
             self.status(Activity.IDLE, f"goal {goal.goal_id} refused: no state from the bridge in {STATE_WAIT_S} s")
             return
-        q = schema.unpack(self.state.q, self.robot.nq, "state q")
+        # a joint at its stop reads past its limit by the stop's give (MuJoCo's, 0.03 mrad on the paper's
+        # wrist): the plan starts at the nearest configuration within the limits, which the bridge's start
+        # tolerance absorbs, instead of one its verifier refuses
+        q = np.clip(schema.unpack(self.state.q, self.robot.nq, "state q"), self.robot.q_min, self.robot.q_max)
         gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
         target = schema.unpack(goal.target, 2, "goal target")
         self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")

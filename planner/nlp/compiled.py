@@ -18,15 +18,10 @@ from pathlib import Path
 
 import casadi as ca
 
+from assets import cache_dir
+
 #: optimisation flags; part of the cache key
 CFLAGS = ("-O2", "-fPIC", "-shared")
-
-
-def cache_dir() -> Path:
-    """$GLOVEBOX_CACHE, else $XDG_CACHE_HOME/glovebox, else ~/.cache/glovebox."""
-    if "GLOVEBOX_CACHE" in os.environ:
-        return Path(os.environ["GLOVEBOX_CACHE"])
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "glovebox"
 
 
 def compiler() -> str | None:

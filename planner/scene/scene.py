@@ -91,6 +91,9 @@ class Scene:
     object_radius: float | None  # m, how far each grasp point stays in front of the wall (round ports)
     drive_force: np.ndarray
     max_support_force: float  # N, the most one support (a port's edge or rim) may carry
+    #: m, the radius of a port ring's lip, as the physics engine builds it (bridge.engine): the planner's
+    #: edge or rim is the lip's inner side, a point or a circle
+    port_lip: float
     arms: tuple[Arm, ...]
     safe_radius: float
     zmp_margin: float
@@ -290,6 +293,7 @@ def parse_scene(data: dict, path: Path) -> Scene:
         wall_x=_interval(box, "wall_x", f"{where}.glovebox"),
         wall_z=_interval(box, "wall_z", f"{where}.glovebox"),
         max_support_force=_number(box, "max_support_force", f"{where}.glovebox", positive=True),
+        port_lip=_number(box, "port_lip", f"{where}.glovebox", positive=True),
         ports=ports,
         support_polygon=(
             _polygon(_get(data["support_polygon"], "vertices", where), f"{where}.support_polygon.vertices")

@@ -1,0 +1,32 @@
+"""The MuJoCo backend's settings, apart from the engine so the CLI reads its defaults cheaply."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """The MuJoCo backend's settings; these defaults are the product's (the CLI reads them here)."""
+
+    #: rad: the servo alone spends a joint's whole effort on this error (bridge.engine.servo). Measured on
+    #: the paper's path: at 0.05 the stiff servos turned the edges' sub-millimetre mismatch into 50-100 N,
+    #: the forearms left the edges at waypoint 4 and the robot tipped (7°); at 0.2 it ended at 3.7°; at
+    #: 0.5 and 1.0 it stayed upright (0.6°)
+    servo_error: float = 0.5
+    #: the servo's damping ratio on each joint's inertia: critical, no ringing
+    damping_ratio: float = 1.0
+    #: Coulomb friction of a port's ring on a forearm. The planner's supports are frictionless; a glove's
+    #: cuff on a polished stainless ring is not, nor MuJoCo's default of 1, which dragged each forearm
+    #: back with 37 N along the paper's path: 0.2, a lubricated elastomer on steel
+    port_friction: float = 0.2
+    #: lock-step: the engine advances with the stream, not the wall clock (tests)
+    lockstep: bool = False
+    #: the ports, posts and wall in the engine's world (False: a test's world with nothing to lean on)
+    supports: bool = True
+    #: N, a push on the bar along +y (the path's forward), for push_s from push_at_s of each stream's time
+    push: float = 0.0
+    push_at_s: float = 1.0
+    push_s: float = 0.2
+    #: MuJoCo's passive viewer window (needs a display)
+    viewer: bool = False

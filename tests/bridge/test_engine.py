@@ -1,0 +1,154 @@
+"""The MuJoCo backend (bridge.engine): the world it builds from the files, and what physics says of a plan.
+
+The engine shares no code with the planner's statics: where the two agree, the statics are
+confirmed by an independent model; where they do not, the difference is measured here.
+Streams run in lock-step (each command advances the engine to its stream time), so no
+outcome depends on this machine's speed.
+"""
+
+import mujoco
+import numpy as np
+import pytest
+
+from assets import cache_dir
+from bridge.config import BridgeConfig
+from bridge.engine.config import EngineConfig
+from bridge.engine.robot import EngineRobot
+from bridge.engine.world import build
+from bridge.errors import BridgeError
+from bridge.service import UNSAFE_TEST, Bridge
+from planner.physics import Controller
+from planner.planning import interpolate, segment_times, stream_length, stream_phase
+
+pytestmark = pytest.mark.slow  # seconds of engine time each
+RATE_HZ, SEGMENT_S = 500.0, 0.5  # the planner service's defaults
+
+
+def _engine(world, **cfg) -> EngineRobot:
+    return EngineRobot(world.robot, world.scene, world.candidates, world.q_start, EngineConfig(lockstep=True, **cfg))
+
+
+def _stand(world, r: EngineRobot, seconds: float = 0.5) -> None:
+    """Hold the start with the equilibrium torque for `seconds` of engine time, in lock-step."""
+    tau = Controller(world.robot, world.scene, list(world.candidates))(world.q_start, np.zeros(len(world.candidates)))
+    r.command(world.q_start, tau, t=0.0)
+    r.command(world.q_start, tau, t=seconds)
+
+
+def _stream(world, r: EngineRobot, plan, after: float = 0.5):
+    """The planner service's stream of `plan` (the equilibrium at every tick), in lock-step from `after`
+    s of stream time (the stand's end); each waypoint's first measurement at or past its phase, and all."""
+    ctrl = Controller(world.robot, world.scene, list(world.candidates))
+    qs = np.array([plan.start, *(w.q for w in plan.waypoints)])
+    gammas = np.array([np.zeros(len(world.candidates)), *(w.gamma for w in plan.waypoints)])
+    durations = segment_times(qs, SEGMENT_S)
+    at, every = {}, []
+    for seq in range(stream_length(RATE_HZ, durations) + 1):
+        phase = stream_phase(seq, RATE_HZ, durations)
+        q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
+        r.command(q, ctrl(q, gamma), t=after + seq / RATE_HZ)
+        m = r.measure()
+        every.append(m)
+        k = int(np.floor(phase + 1e-9))
+        if k >= 1 and k - 1 not in at:
+            at[k - 1] = m
+    return at, every
+
+
+@pytest.fixture(scope="module")
+def paper_path(paper_planner):
+    plan = paper_planner.plan()
+    assert plan.feasible
+    return plan
+
+
+def test_the_engine_world_is_built_from_the_files(world):
+    scene = world.scene
+    em = build(world.robot, scene, world.q_start, world.candidates, 15.6)
+    m = em.model
+    assert m.opt.timestep == 0.001
+    assert m.nu == world.robot.nq  # one motor per free joint, at the URDF's effort
+    np.testing.assert_allclose(em.effort, world.robot.effort_limit)
+    np.testing.assert_allclose(m.actuator_ctrlrange[:, 1], world.robot.effort_limit)
+    assert m.jnt_type[m.body_jntadr[em.base]] == mujoco.mjtJoint.mjJNT_FREE  # the robot stands, free
+    # the bar: the mass asked for, a solid cylinder's inertia of the scene's length and radius
+    L, r = scene.object_length, scene.object_radius
+    assert m.body_mass[em.bar] == pytest.approx(15.6)
+    np.testing.assert_allclose(m.body_inertia[em.bar], [15.6 * r**2 / 2, *[15.6 * (3 * r**2 + L**2) / 12] * 2], rtol=1e-9)
+    # each support candidate has its own post, and its forearm's body
+    assert all(len(geoms) == 1 and len(bodies) >= 1 for bodies, geoms in em.supports)
+    bare = build(world.robot, scene, world.q_start, world.candidates, 15.6, supports=False)
+    assert all(not geoms for _, geoms in bare.supports) and bare.model.ngeom < m.ngeom
+
+
+def test_a_bad_bar_mass_is_refused_by_name(world):
+    with pytest.raises(BridgeError, match="bar mass must be a finite number > 0 kg"):
+        build(world.robot, world.scene, world.q_start, world.candidates, float("nan"))
+
+
+def test_valkyries_urdf_is_made_readable_in_the_cache(valkyrie_world):
+    w = valkyrie_world
+    em = build(w.robot, w.scene, w.q_start, w.candidates, w.scene.object_mass)
+    src = em.readable
+    assert src.urdf.is_relative_to(cache_dir())  # never the repository, never the installed package
+    text = src.urdf.read_text()
+    assert ".dae" not in text and text.count(".stl") >= 50
+    # the virtual links: sensors' frames of 1e-7 kg, which MuJoCo refuses as bodies
+    assert len(src.dropped) == 5 and "leftTorsoImu_Frame" in src.dropped
+    assert em.model.body_subtreemass[0] == pytest.approx(w.robot.mass + w.scene.object_mass, rel=1e-6)
+    assert em.model.nu == 14
+
+
+def test_standing_still_the_soles_measure_the_plans_zmp(world, paper_path):
+    """Physics against the statics (Eqs. 1-2): with nothing to lean on, the centre of pressure the soles
+    measure is the planner's FZMP at waypoint 0, to within 1 mm."""
+    r = _engine(world, supports=False)
+    try:
+        _stand(world, r)
+        m = r.measure()
+    finally:
+        r.close()
+    planned = paper_path.waypoints[0].evaluation.fzmp
+    assert np.linalg.norm(m.zmp - planned) < 1e-3, (m.zmp, planned)
+    assert np.linalg.norm(m.fzmp - planned) < 1e-3  # the engine's own FZMP (its centre of mass) agrees too
+    assert m.tilt < np.radians(0.1)
+
+
+def test_leaning_is_what_keeps_the_robot_up(world, paper_path):
+    """The paper's claim, in physics: its path, streamed with nothing to lean on, tips the robot over
+    its soles' front edge; with the port edges, the same stream leaves it upright, leaning on them."""
+    bare = _engine(world, supports=False)
+    try:
+        _stand(world, bare)
+        _, every = _stream(world, bare, paper_path)
+    finally:
+        bare.close()
+    tilt = np.degrees(max(m.tilt for m in every))
+    print(f"without supports: max tilt {tilt:.1f}°")
+    assert tilt > 5.0
+
+    r = _engine(world)
+    try:
+        _stand(world, r)
+        at, every = _stream(world, r, paper_path)
+    finally:
+        r.close()
+    tilt = np.degrees(max(m.tilt for m in every))
+    centre = world.scene.zmp_desired
+    for k, m in sorted(at.items()):
+        w = paper_path.waypoints[k]
+        print(
+            f"wp {k}: ZMP {np.linalg.norm(m.zmp - centre):.4f} m (planned {np.linalg.norm(w.evaluation.zmp - centre):.4f}), "
+            f"γ {np.round(m.gamma, 1)} N (planned {np.round(w.gamma, 1)}), bar {m.object.round(4)}"
+        )
+    print(f"with supports: max tilt {tilt:.2f}°")
+    assert tilt < 2.0
+    assert max(at[8].gamma) > 20.0  # it stays up by leaning: the forearms carry the load at the far end
+    # the soles' centre of pressure stays on the soles: the supports hold it inside the polygon
+    assert max(np.max(np.abs(m.zmp - centre) - [0.23, 0.16]) for m in every) < 1e-3
+
+
+def test_the_zmp_fault_cannot_be_switched_off_outside_a_test(monkeypatch):
+    monkeypatch.delenv(UNSAFE_TEST, raising=False)
+    with pytest.raises(BridgeError, match=f"only in a test \\({UNSAFE_TEST}=1\\)"):
+        Bridge(BridgeConfig(zmp_fault=False))

@@ -1,0 +1,88 @@
+"""The bridge on MuJoCo (--backend mujoco --lockstep), as real processes over Zenoh: what physics does to a plan.
+
+Findings these tests hold (README, "In physics"): the paper's path executes inside r_s until
+it leans in earnest (waypoint 8, where its FZMP is 0.21 m), and there the measured ZMP
+reaches r_s: the bridge faults and holds, and the robot stays upright on the port edges.
+Without the edges, the same stream tips the robot over.
+"""
+
+import time
+
+import numpy as np
+
+from glovebox.harness import Stack
+from wire import schema
+
+FRONT_EDGE = 0.16  # m: the paper scene's support polygon, from its centre to its front edge (assets/scenes/paper.toml)
+
+
+def _run(tmp_path, scene, *bridge_args, env=None, timeout=30.0):
+    """Plan the scene's path end on the bridge's measured start, approve it, and let it run out: the states
+    from the approval on, the plan and the stack's end state."""
+    stack = Stack(tmp_path, bridge_args=["--backend", "mujoco", "--lockstep", *bridge_args], bridge_env=env)
+    try:
+        time.sleep(0.5)  # the engine settles its contacts in real time while the bridge holds
+        plan = stack.goal(1, list(scene.path_xy()[-1]))
+        assert plan.feasible, plan.reason
+        reply = stack.approve(plan.plan_id)
+        assert reply.accepted, reply.reason
+        first = len(stack.states)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and (len(stack.states) == first or stack.state.mode in ("ARMED", "EXECUTING")):
+            time.sleep(0.05)
+        time.sleep(1.0)  # what the hold does, in physics
+        return stack.states[first:], plan, stack.state
+    finally:
+        stack.close()
+
+
+def _report(states, plan, world) -> None:
+    c, k = world.scene.zmp_desired, len(world.candidates)
+    for i, w in enumerate(plan.waypoints):
+        at = next((s for s in states if s.phase >= i + 1), None)
+        if at is None:
+            break
+        print(
+            f"wp {i}: ZMP {at.zmp_distance:.4f} m (planned {np.linalg.norm(schema.unpack(w.zmp, 2) - c):.4f}), "
+            f"γ {np.round(schema.unpack(at.gamma, k), 1)} N (planned {np.round(schema.unpack(w.gamma, k), 1)})"
+        )
+
+
+def test_the_paper_path_in_physics_faults_where_it_leans_and_the_robot_stays_up(tmp_path, world, scene):
+    states, plan, end = _run(tmp_path, scene)
+    _report(states, plan, world)
+    tilt = np.degrees(max(s.tilt for s in states))
+    print(f"end {end.mode}: {end.fault}; max tilt {tilt:.2f}°")
+    assert end.mode == "FAULT" and "measured ZMP" in end.fault, end.fault
+    faulted = next(i for i, s in enumerate(states) if s.mode == "FAULT")
+    assert states[faulted].phase > 7.0  # the first seven waypoints, leaning lightly, execute inside r_s
+    # the state that faults goes out with the mode it was measured in; every one before it is inside r_s
+    assert all(s.zmp_distance <= scene.safe_radius for s in states[: faulted - 1])
+    assert tilt < 1.0  # held, it stays up on the port edges
+
+
+def test_a_heavier_bar_faults_before_the_soles_edge_and_does_not_tip(tmp_path, scene):
+    states, _, end = _run(tmp_path, scene, "--bar-mass", str(1.3 * scene.object_mass))
+    faulted = next(i for i, s in enumerate(states) if s.mode == "FAULT")
+    print(f"fault at phase {states[faulted].phase:.2f}: {end.fault}; max tilt {np.degrees(max(s.tilt for s in states)):.2f}°")
+    assert "measured ZMP" in end.fault
+    assert states[faulted].zmp_distance < FRONT_EDGE
+    assert max(s.tilt for s in states) < np.radians(1.0)
+
+
+def test_a_push_on_the_bar_faults_and_the_robot_stays_up(tmp_path, scene):
+    """150 N forward on the bar for 0.2 s, 2 s into the stream: the robot rocks onto its toes, the measured
+    ZMP passes r_s and the bridge faults and holds; the edges keep it upright."""
+    states, _, end = _run(tmp_path, scene, "--push", "150", "--push-at", "2.0")
+    faulted = next(i for i, s in enumerate(states) if s.mode == "FAULT")
+    print(f"fault at phase {states[faulted].phase:.2f}: {end.fault}; max tilt {np.degrees(max(s.tilt for s in states)):.2f}°")
+    assert "measured ZMP" in end.fault and states[faulted].phase < 7.0  # before the path's own lean would
+    assert max(s.tilt for s in states) < np.radians(1.0)
+
+
+def test_without_the_edges_and_with_no_zmp_fault_the_robot_tips(tmp_path, scene):
+    env = {"GLOVEBOX_UNSAFE_TEST": "1"}
+    states, _, end = _run(tmp_path, scene, "--no-supports", "--no-zmp-fault", env=env)
+    tilt = np.degrees(max(s.tilt for s in states))
+    print(f"end {end.mode}; max tilt {tilt:.1f}°")
+    assert tilt > 5.0
