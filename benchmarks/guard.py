@@ -45,14 +45,15 @@ class HeldPredictor:
         self.checker = Checker(world.robot, world.scene, list(world.candidates), grasp=world.grasp)
         self.centre, self.names = world.scene.zmp_desired, tuple(c.name for c in world.candidates)
 
-    def __call__(self, q: np.ndarray, gamma: np.ndarray) -> Prediction:
+    def __call__(self, q: np.ndarray, tau: np.ndarray, ref) -> Prediction:
+        gamma = ref.pushed(tau)
         zmp, lost = self.checker.held(q, gamma)
         return Prediction(gamma, lost, math.hypot(*(zmp - self.centre)), self.names)
 
 
-def no_prediction(q: np.ndarray, gamma: np.ndarray) -> Prediction:
+def no_prediction(q: np.ndarray, tau: np.ndarray, ref) -> Prediction:
     """The guard before the prediction: every command inside the circle, whatever it does."""
-    return Prediction(gamma, np.zeros(len(gamma), bool), 0.0, ())
+    return Prediction(ref.support, np.zeros(len(ref.support), bool), 0.0, ())
 
 
 def stream(world: World, plan: VerifiedPlan) -> list[tuple]:

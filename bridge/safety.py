@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge.verify import ZMP_TOL, Prediction, Predictor, VerifiedPlan
+from bridge.verify import ZMP_TOL, Prediction, Predictor, Reference, VerifiedPlan
 from planner.planning import interpolate
 from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
@@ -140,13 +140,14 @@ PHASE_TOL = 1e-9
 
 
 class Guard:
-    """`predict(q_des, γ̂)` is what a command would do to the ZMP (bridge.verify.Predictor): the guard's one piece of physics."""
+    """`predict(q_des, τ, reference)` is what a command would do to the ZMP (bridge.verify.Predictor), against the
+    plan at its phase: the guard's one piece of physics."""
 
     def __init__(
         self,
         limits: Limits,
         joint_names: list[str],
-        predict: Callable[[np.ndarray, np.ndarray], Prediction],
+        predict: Callable[[np.ndarray, np.ndarray, Reference], Prediction],
         contacts: int = 0,
     ):
         self.limits = limits
@@ -327,7 +328,7 @@ class Guard:
                 )
             over = np.abs(tau_ff) > lim.effort
             tau = np.clip(tau_ff, -lim.effort, lim.effort) if over.any() else tau_ff
-            seen = self.predict(q_des, at.pushed(tau))
+            seen = self.predict(q_des, tau, at)
             if not seen.zmp <= lim.safe_radius + ZMP_TOL:  # NaN refused too
                 return self._reject("zmp", f"cmd seq {seq}: {seen.words(lim.safe_radius)}")
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(over)] if over.any() else []

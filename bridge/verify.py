@@ -320,21 +320,31 @@ class Prediction:
 class Predictor:
     """What a command would do to the ZMP, before the robot gets it (Guard.command, every command).
 
-    The plan's torque and support were derived when it was verified; a command's torque is
-    read against them (Reference.pushed), exact for the plan's own torque. The geometry is not
-    linearised: it is Eqs. 1-5 at the command's q_des (planner.physics.balance), so a support that
-    q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
-    both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and
-    1.09 τ + 0.95 N·m presses both edges with less than planned (tests/bridge/test_verify.py);
-    each puts the ZMP up to 40 mm outside r_s.
+    The command's torque is read at the command's own q_des: γ̂ = max(γ + G(q_des) (τ − τ_eq(q_des)), 0),
+    with τ_eq and G the equilibrium and its reading backwards there (Controller.with_reading), γ the
+    plan's support at the phase less what q_des lifts off; exact for the plan's own torque. Reading it against the plan's q
+    instead (Reference.pushed) let through 0.015 rad on the paper's left shoulder that the simulated
+    robot, which solves the statics at q_des, measured 2.7 mm outside r_s (tests/bridge/test_verify.py).
+    The geometry is not linearised either: it is Eqs. 1-5 at q_des (planner.physics.balance), so a
+    support that q_des lifts off carries nothing, whatever the torque. Within the stream's tolerances
+    both happen: 0.015 rad on the paper's left shoulder lifts its forearm off the rim, and 1.09 τ +
+    0.95 N·m presses both edges with less than planned; each puts the ZMP outside r_s.
     """
 
     def __init__(self, world: World):
         self.balance = Balance(world.robot, world.scene, list(world.candidates))
+        self.controller = Controller(world.robot, world.scene, list(world.candidates))
         self.centre = world.scene.zmp_desired
         self.names = tuple(c.name for c in world.candidates)
 
-    def __call__(self, q: np.ndarray, gamma: np.ndarray) -> Prediction:
-        """At q_des, with the support γ̂ that the command's torque pushes (Reference.pushed)."""
+    def __call__(self, q: np.ndarray, tau: np.ndarray, ref: Reference) -> Prediction:
+        """At q_des, with the support γ̂ that the command's torque τ pushes there, against the plan's at its phase."""
+        # a support q_des lifts off carries nothing, and what the torque pushed on it goes elsewhere: the
+        # reading is of the supports that still touch (a plan's reading of both, 3.1 N kept on the paper's
+        # right edge where the simulated robot, solving the statics, measured 0.4 N)
+        lifted = self.balance(q, ref.support)[1]
+        touching = np.where(lifted, 0.0, ref.support)
+        tau_eq, reading = self.controller.with_reading(q, touching)
+        gamma = np.maximum(touching + reading @ (tau - tau_eq), 0.0)
         zmp, lost = self.balance(q, gamma)
-        return Prediction(gamma, lost, math.hypot(*(zmp - self.centre)), self.names)
+        return Prediction(gamma, lost | lifted, math.hypot(*(zmp - self.centre)), self.names)

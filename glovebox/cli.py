@@ -166,6 +166,7 @@ def _bridge(args) -> int:
             push=args.push,
             push_at_s=args.push_at,
             viewer=args.viewer,
+            port_friction=args.port_friction,
         ),
         zmp_fault=not args.no_zmp_fault,
         stats=Path(args.stats) if args.stats else None,
@@ -282,6 +283,12 @@ def _bridge_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--viewer", action="store_true", help="mujoco: MuJoCo's viewer window (needs a display)")
     p.add_argument(
         "--lockstep", action="store_true", help="mujoco: the engine advances with the command stream, not the wall clock"
+    )
+    p.add_argument(
+        "--port-friction",
+        type=float,
+        default=e.port_friction,
+        help="mujoco: Coulomb friction of the port rims and edges (the planner assumes 0; default %(default)s)",
     )
     p.add_argument("--push", type=float, default=e.push, metavar="N", help="mujoco: push the bar forward with N newtons...")
     p.add_argument("--push-at", type=float, default=e.push_at_s, metavar="S", help="...from S s into each stream, for 0.2 s")

@@ -83,7 +83,7 @@ def up(args) -> int:
     secure = _forward(args, ["insecure"])
     bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", router, *secure]
     bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "backend", "bar_mass", "q_noise", "force_noise", "seed"]
-    bridge_flags += ["fail_after", "stats", "viewer", "lockstep", "push", "push_at"]
+    bridge_flags += ["fail_after", "stats", "viewer", "lockstep", "push", "push_at", "port_friction"]
     bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", router, *secure]
     planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])

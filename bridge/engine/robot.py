@@ -24,7 +24,9 @@ and the bar and the forces applied to the bar, quasi-statically.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 import threading
 import time
 
@@ -39,6 +41,8 @@ from bridge.errors import BridgeError
 from planner.model import Robot
 from planner.scene import Scene
 
+#: steps between two measurements the engine's thread takes (2: 500 Hz, five times the bridge's state rate)
+MEASURE_EVERY = 2
 #: N: a floor's normal force under this is no ground contact (the robot has left the floor)
 NO_GROUND = 1.0
 
@@ -76,8 +80,9 @@ class EngineRobot:
         self.z0 = d.xmat[self.world.base].reshape(3, 3)[:, 2].copy()
         # the resistance the hands push the bar against (the scene's drive force, which h_o pays)
         self.resistance = -np.asarray(scene.drive_force, float)
-        self.q_des = np.array(q0, float)
-        self.tau_ff = np.zeros(len(q0))
+        # (q_des, τ_ff): one tuple, swapped whole, so a step never reads one command's q with another's τ and
+        # a command never waits for the engine's lock (whose holder runs at normal priority)
+        self.target = (np.array(q0, float), np.zeros(len(q0)))
         self.tau = np.zeros(len(q0))
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
@@ -97,6 +102,7 @@ class EngineRobot:
             from mujoco import viewer  # a window: only on request
 
             self.viewer = viewer.launch_passive(m, d)
+        self.latest: Measurement = self._snapshot()  # the engine's state, without sensor noise
         self.thread = threading.Thread(target=self._run, name="mujoco", daemon=True)
         self.thread.start()
 
@@ -104,7 +110,8 @@ class EngineRobot:
     def _step(self) -> None:
         """One engine step under the servo (called with the lock held)."""
         m, d, w = self.m, self.d, self.world
-        self.tau = self.gains.torque(self.q_des, self.tau_ff, d.qpos[w.qpos], d.qvel[w.dof])
+        q_des, tau_ff = self.target
+        self.tau = self.gains.torque(q_des, tau_ff, d.qpos[w.qpos], d.qvel[w.dof])
         d.ctrl[:] = self.tau
         force = self.resistance
         if self.cfg.push and self.stream_t is not None:
@@ -116,9 +123,20 @@ class EngineRobot:
         mujoco.mj_step(m, d)
         self.step_ns[self.steps % len(self.step_ns)] = time.perf_counter_ns() - t0
         self.steps += 1
+        if self.steps % MEASURE_EVERY == 0:
+            self.latest = self._snapshot()
 
     def _run(self) -> None:
-        """Real time: one step per timestep of the wall clock, while the engine is running and no stream drives it."""
+        """Real time: one step per timestep of the wall clock, while the engine is running and no stream drives it.
+
+        At normal priority, not the bridge's real-time one (wire.realtime), which its threads inherit: the
+        engine stands for the robot, and a robot's simulation catching up after a stall must never hold a
+        core from the bridge's callbacks and watchdog (on SCHED_RR it could, for a 100 ms timeslice).
+        """
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))  # 0: this thread, on Linux
+        except (PermissionError, OSError, AttributeError):
+            pass  # already at normal priority where real time was not granted
         dt = self.m.opt.timestep
         next_t = time.monotonic()
         synced = 0.0
@@ -157,13 +175,14 @@ class EngineRobot:
         """Track q_des with feed-forward tau; in lock-step, advance the engine to the command's stream time t (s)."""
         self.commands += 1
         self._alive()
-        with self.lock:
-            self.q_des, self.tau_ff = np.array(q_des, float), np.array(tau, float)
+        self.target = (np.array(q_des, float), np.array(tau, float))
+        if not self.cfg.lockstep:
+            if self.stream_t is None:  # a stream's first command: its clock for the push
+                self.stream_t0, self.stream_t = self.d.time, 0.0
             self.running = True
-            if not self.cfg.lockstep:
-                if self.stream_t is None:
-                    self.stream_t0, self.stream_t = self.d.time, 0.0
-                return
+            return
+        with self.lock:
+            self.running = True
             if not self.streaming or self.stream_t is None or t is None:
                 self.streaming, self.stream_t, self.stream_t0 = True, t or 0.0, self.d.time - (t or 0.0)
                 return
@@ -171,21 +190,32 @@ class EngineRobot:
             self.stream_t = t
             for _ in range(max(steps, 0)):
                 self._step()
+            self.latest = self._snapshot()
 
     def hold(self, tau: np.ndarray) -> None:
         """Hold the measured q with this torque and the same servo; the engine runs in real time."""
         self._alive()
         with self.lock:
-            self.q_des = self.d.qpos[self.world.qpos].copy()
-            self.tau_ff = np.array(tau, float)
+            self.target = (self.d.qpos[self.world.qpos].copy(), np.array(tau, float))
             self.running, self.streaming, self.stream_t = True, False, None
 
     def measure(self) -> Measurement:
+        """The engine's latest state (at most MEASURE_EVERY steps old), with the sensors' noise."""
         self._alive()
-        with self.lock:
-            return self._measure()
+        m = self.latest
+        if self.q_noise == 0 and self.force_noise == 0:
+            return m
+        q, gamma, forces = m.q, m.gamma, m.contact_forces
+        if self.q_noise > 0:
+            q = q + self.rng.normal(0.0, self.q_noise, q.shape)
+        if self.force_noise > 0:
+            noisy = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)
+            forces = forces * np.divide(noisy, gamma, out=np.zeros_like(gamma), where=gamma > 0)[:, None]
+            gamma = noisy
+        return dataclasses.replace(m, q=q, gamma=gamma, contact_forces=forces)
 
-    def _measure(self) -> Measurement:
+    def _snapshot(self) -> Measurement:
+        """What the engine's state measures (module docstring), read from its data by whoever steps it."""
         m, d, w = self.m, self.d, self.world
         k = len(w.supports)
         forces, moments, weights = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k)
@@ -215,13 +245,7 @@ class EngineRobot:
         gamma = np.linalg.norm(forces, axis=1)
         points = np.array([moments[j] / weights[j] if weights[j] > 0 else self._support_centre(j) for j in range(k)])
         zmp = ground_m / ground_f if ground_f > NO_GROUND else np.full(2, np.nan)
-        if self.force_noise > 0:
-            noisy = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)
-            forces = forces * np.divide(noisy, gamma, out=np.zeros_like(gamma), where=gamma > 0)[:, None]
-            gamma = noisy
         q = d.qpos[w.qpos].copy()
-        if self.q_noise > 0:
-            q = q + self.rng.normal(0.0, self.q_noise, q.shape)
         z = d.xmat[w.base].reshape(3, 3)[:, 2]
         return Measurement(
             q=q,

@@ -45,6 +45,8 @@ from planner.scene import Scene
 PORT_SEGMENTS = 48
 #: m: the paper robot's sole plate (its bottom is what touches; any thickness would do)
 SOLE_PLATE = 0.01
+#: m: about the floor contact's own give under the robot's weight (MuJoCo's soft contact), so the start is at rest
+SOLE_SINK = 1e-4
 #: collision bits: the world (floor, ports, wall), the robot, the bar; each collides only with the world
 WORLD, ROBOT, BAR = 1, 2, 4
 #: friction's impedance over the normal's (MuJoCo's impratio): 10, as MuJoCo advises against slip, so a sole
@@ -273,7 +275,9 @@ def build(
     base = np.asarray(robot.base, float)
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, base[:3, :3].ravel())
-    root.pos, root.quat = base[:3, 3], q
+    # the soles sink SOLE_SINK into the floor: touching at the start, with their contacts in the first
+    # measurement (at exactly 0 MuJoCo lists none, and the ZMP of no ground force is NaN)
+    root.pos, root.quat = base[:3, 3] - [0.0, 0.0, SOLE_SINK], q
     root.add_freejoint(name="base")
     spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], contype=WORLD, conaffinity=ROBOT | BAR

@@ -152,3 +152,31 @@ def test_the_zmp_fault_cannot_be_switched_off_outside_a_test(monkeypatch):
     monkeypatch.delenv(UNSAFE_TEST, raising=False)
     with pytest.raises(BridgeError, match=f"only in a test \\({UNSAFE_TEST}=1\\)"):
         Bridge(BridgeConfig(zmp_fault=False))
+
+
+def test_valkyries_path_in_physics_holds_its_zmp_until_its_forearm_mesh_misses_the_rim(valkyrie_world, valkyrie):
+    """Valkyrie's scene path in the engine: where no support is planned the soles measure the planned ZMP to
+    within 1 mm; at the first planned lean the forearm's mesh (its convex hull) does not reach the rim its
+    planner's capsule touches (ρ is the mesh's farthest vertex from the axis), and no force is measured."""
+    w = valkyrie_world
+    plan = valkyrie.plan()
+    assert plan.feasible
+    r = _engine(w)
+    try:
+        _stand(w, r)
+        at, _ = _stream(w, r, plan)
+    finally:
+        r.close()
+    centre = w.scene.zmp_desired
+    free = [k for k, wp in enumerate(plan.waypoints) if not np.any(wp.gamma > 1.0) and k in at]
+    lean = next(k for k, wp in enumerate(plan.waypoints) if np.any(wp.gamma > 1.0))
+    for k in sorted(at):
+        print(
+            f"wp {k}: ZMP {np.linalg.norm(at[k].zmp - centre):.4f} m "
+            f"(planned {np.linalg.norm(plan.waypoints[k].evaluation.zmp - centre):.4f}), "
+            f"γ {np.round(at[k].gamma, 1)} N (planned {np.round(plan.waypoints[k].gamma, 1)})"
+        )
+    assert len(free) >= 6
+    for k in free:
+        assert np.linalg.norm(at[k].zmp - plan.waypoints[k].evaluation.zmp) < 1e-3, k
+    assert np.all(at[lean].gamma < 1.0), at[lean].gamma  # the model error the product must live with

@@ -33,8 +33,8 @@ def _plan(plan_id="p1", digest="d" * 64, tau=TAU) -> VerifiedPlan:
 ZMP = {"m": 0.0}
 
 
-def _predict(q, gamma) -> Prediction:
-    return Prediction(gamma, np.zeros(K, bool), ZMP["m"], tuple(f"c{k}" for k in range(K)))
+def _predict(q, tau, ref) -> Prediction:
+    return Prediction(ref.pushed(tau), np.zeros(K, bool), ZMP["m"], tuple(f"c{k}" for k in range(K)))
 
 
 def _guard(**rules) -> Guard:

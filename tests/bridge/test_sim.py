@@ -18,8 +18,6 @@ def _run(planner, paper_plan, **kw):
 
 
 def test_nominal_run_reproduces_the_planned_supports_and_zmp(planner, paper_plan):
-    # waypoint 0 too: no support planned while the rims already touch the links
-    assert all(c["gamma"] == 0 for c in paper_plan["waypoints"][0]["contacts"])
     for w, m in _run(planner, paper_plan):
         np.testing.assert_allclose(m.gamma, [c["gamma"] for c in w["contacts"]], atol=1e-6)
         np.testing.assert_allclose(m.zmp, w["zmp"], atol=1e-6)

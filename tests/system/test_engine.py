@@ -1,9 +1,9 @@
 """The bridge on MuJoCo (--backend mujoco --lockstep), as real processes over Zenoh: what physics does to a plan.
 
-Findings these tests hold (README, "In physics"): the paper's path executes inside r_s until
-it leans in earnest (waypoint 8, where its FZMP is 0.21 m), and there the measured ZMP
-reaches r_s: the bridge faults and holds, and the robot stays upright on the port edges.
-Without the edges, the same stream tips the robot over.
+Findings these tests hold (README, "In physics"): with frictionless edges, as planned, the
+paper's path executes to its end inside r_s; with friction on them, the lean at the far end
+falls short and the bridge faults, the robot upright on the edges; a heavier bar or a push
+faults too, and nobody tips; without the edges the same stream tips the robot over.
 """
 
 import time
@@ -36,26 +36,57 @@ def _run(tmp_path, scene, *bridge_args, env=None, timeout=30.0):
         stack.close()
 
 
-def _report(states, plan, world) -> None:
+def _compare(states, plan, world):
+    """Per waypoint reached: (measured − planned ZMP distance from the centre, m; measured γ; planned γ)."""
     c, k = world.scene.zmp_desired, len(world.candidates)
+    rows = []
     for i, w in enumerate(plan.waypoints):
         at = next((s for s in states if s.phase >= i + 1), None)
         if at is None:
             break
-        print(
-            f"wp {i}: ZMP {at.zmp_distance:.4f} m (planned {np.linalg.norm(schema.unpack(w.zmp, 2) - c):.4f}), "
-            f"γ {np.round(schema.unpack(at.gamma, k), 1)} N (planned {np.round(schema.unpack(w.gamma, k), 1)})"
-        )
+        planned = float(np.linalg.norm(schema.unpack(w.zmp, 2) - c))
+        g, gp = schema.unpack(at.gamma, k), schema.unpack(w.gamma, k)
+        rows.append((at.zmp_distance - planned, g, gp))
+        print(f"wp {i}: ZMP {at.zmp_distance:.4f} m (planned {planned:.4f}), γ {np.round(g, 1)} N (planned {np.round(gp, 1)})")
+    return rows
 
 
-def test_the_paper_path_in_physics_faults_where_it_leans_and_the_robot_stays_up(tmp_path, world, scene):
+def test_the_paper_path_executes_in_physics(tmp_path, world, scene):
+    """The paper's path to its end, settle included, with frictionless edges as planned: IDLE, the measured
+    ZMP inside r_s at every state, the bar at the plan's end."""
     states, plan, end = _run(tmp_path, scene)
-    _report(states, plan, world)
+    rows = _compare(states, plan, world)
+    dz = np.array([r[0] for r in rows])
+    loaded = [(g[j], gp[j]) for _, g, gp in rows for j in range(len(gp)) if gp[j] > 20.0]
+    rel = max(abs(g - gp) / gp for g, gp in loaded)
+    tilt = np.degrees(max(s.tilt for s in states))
+    bar = np.linalg.norm(schema.unpack(end.object, 3) - schema.unpack(plan.waypoints[-1].object, 3))
+    print(
+        f"end {end.mode}; measured − planned ZMP: max {dz.max() * 1e3:+.1f} mm, min {dz.min() * 1e3:+.1f} mm, "
+        f"RMS {np.sqrt(np.mean(dz**2)) * 1e3:.1f} mm; support force off the plan by up to {rel:.0%} where it loads "
+        f"> 20 N; bar {bar * 1e3:.1f} mm from the plan's end; max tilt {tilt:.2f}°"
+    )
+    assert end.mode == "IDLE" and end.fault == "", end.fault
+    assert len(rows) == len(plan.waypoints)
+    assert max(s.zmp_distance for s in states) <= scene.safe_radius
+    assert bar <= 0.01
+    # measured here: at most 3.9 mm beyond the plan's ZMP (the margin, 5 mm, is what keeps it inside r_s);
+    # mostly behind it, by up to 12 cm: the edges carry the start's preload of 33-44 N (README, "In physics")
+    assert dz.max() <= scene.zmp_margin
+    assert rel <= 0.6  # measured 54 %: the preload, where the plan loads the edges least
+    assert tilt < 0.5
+
+
+def test_port_friction_defeats_the_frictionless_lean_and_the_bridge_faults_upright(tmp_path, world, scene):
+    """μ = 0.2 at the edges: friction turns the support force off the forearm's normal and takes from its
+    backward push, so at the far end the measured ZMP reaches r_s; the bridge faults and holds, upright."""
+    states, plan, end = _run(tmp_path, scene, "--port-friction", "0.2")
+    _compare(states, plan, world)
     tilt = np.degrees(max(s.tilt for s in states))
     print(f"end {end.mode}: {end.fault}; max tilt {tilt:.2f}°")
     assert end.mode == "FAULT" and "measured ZMP" in end.fault, end.fault
     faulted = next(i for i, s in enumerate(states) if s.mode == "FAULT")
-    assert states[faulted].phase > 7.0  # the first seven waypoints, leaning lightly, execute inside r_s
+    assert states[faulted].phase > 7.0  # until it leans in earnest, friction does no harm
     # the state that faults goes out with the mode it was measured in; every one before it is inside r_s
     assert all(s.zmp_distance <= scene.safe_radius for s in states[: faulted - 1])
     assert tilt < 1.0  # held, it stays up on the port edges

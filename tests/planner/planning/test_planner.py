@@ -56,8 +56,12 @@ def test_fzmp_leaves_the_circle_from_the_second_step(paper_plan):
 
 
 def test_contacts_are_made_only_when_needed(paper_plan):
-    first = paper_plan["waypoints"][0]
-    assert all(c["gamma"] <= ACTIVE_FORCE for c in first["contacts"])
+    """A waypoint leans exactly when its FZMP is outside the circle the planner keeps the ZMP in."""
+    radius = paper_plan["safe_radius"] - paper_plan["zmp_margin"]
+    centre = np.array(paper_plan["zmp_desired"])
+    for w in paper_plan["waypoints"]:
+        outside = np.linalg.norm(np.array(w["fzmp"]) - centre) > radius + 1e-6
+        assert any(c["gamma"] > ACTIVE_FORCE for c in w["contacts"]) == outside, w["index"]
     arms = {c["arm"] for w in paper_plan["waypoints"] for c in w["contacts"] if c["gamma"] > 1.0}
     assert arms == {"left", "right"}
 

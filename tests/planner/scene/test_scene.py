@@ -63,4 +63,4 @@ def test_unreachable_start_is_a_scene_error(tmp_path, robot):
 
 def test_margin_must_leave_a_circle(tmp_path):
     with pytest.raises(SceneError, match=r"zmp_margin \(0.2\) must be smaller than safe_radius \(0.15\)"):
-        load_scene(_write(tmp_path, PAPER.replace("zmp_margin = 0.002", "zmp_margin = 0.2")))
+        load_scene(_write(tmp_path, PAPER.replace("zmp_margin = 0.005", "zmp_margin = 0.2")))
