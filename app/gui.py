@@ -537,7 +537,11 @@ class Gui:
             age_ms = (time.time_ns() - live.stamp_ns) / 1e6
             lines.append(f"bridge state {age_ms:.0f} ms old")
             fzmp = float(np.linalg.norm(live.fzmp - self.scene.zmp_desired))
-            lines.append(f"ZMP {live.zmp_distance:.3f} m, FZMP {fzmp:.3f} m from the centre (r_s {self.scene.safe_radius})")
+            # the ZMP is measured (the soles' centre of pressure); no sensor sees the FZMP: it is the bridge's model
+            lines.append(
+                f"ZMP {live.zmp_distance:.3f} m, FZMP {fzmp:.3f} m from the centre (r_s {self.scene.safe_radius}; "
+                "the FZMP by the model)"
+            )
             planned = sup.planned_zmp()
             if planned is not None:
                 far = float(np.linalg.norm(planned - self.scene.zmp_desired))

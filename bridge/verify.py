@@ -76,11 +76,13 @@ class Reference:
         tau: (n,) N·m, the equilibrium by the bridge's model.
         reading: (k, n) N per N·m, G: the statics read backwards.
         support: (k,) N, the plan's γ.
+        q: (n,) rad, the path there: where tau and reading were derived.
     """
 
     tau: np.ndarray
     reading: np.ndarray
     support: np.ndarray
+    q: np.ndarray
 
     def pushed(self, tau: np.ndarray) -> np.ndarray:
         """(k,) N: the support a torque τ pushes, γ̂ = max(γ + G (τ − τ_ref), 0): the plan's own for its own torque."""
@@ -132,7 +134,8 @@ class VerifiedPlan:
         i = int(np.clip(np.searchsorted(self.tau_phase, phase, side="right") - 1, 0, len(self.tau_phase) - 2))
         s = (phase - self.tau_phase[i]) / (self.tau_phase[i + 1] - self.tau_phase[i])
         tau = (1.0 - s) * self.tau_ref[i] + s * self.tau_ref[i + 1]
-        return Reference(tau, (1.0 - s) * self.reading[i] + s * self.reading[i + 1], self.support_at(phase))
+        reading = (1.0 - s) * self.reading[i] + s * self.reading[i + 1]
+        return Reference(tau, reading, self.support_at(phase), interpolate(self.path, min(phase, self.last)))
 
     def phase_of(self, seq: int) -> float:
         """The phase of command seq: where the stream is seq / rate_hz s after its start, as the planner computes it."""
@@ -342,6 +345,10 @@ class Predictor:
         # a support q_des lifts off carries nothing, and what the torque pushed on it goes elsewhere: the
         # reading is of the supports that still touch (a plan's reading of both, 3.1 N kept on the paper's
         # right edge where the simulated robot, solving the statics, measured 0.4 N)
+        if np.array_equal(q, ref.q):  # on the path: the plan's own reading there (the genuine stream's case)
+            gamma = ref.pushed(tau)
+            zmp, lost = self.balance(q, gamma)
+            return Prediction(gamma, lost, math.hypot(*(zmp - self.centre)), self.names)
         lifted = self.balance(q, ref.support)[1]
         touching = np.where(lifted, 0.0, ref.support)
         tau_eq, reading = self.controller.with_reading(q, touching)
