@@ -130,8 +130,12 @@ class EngineRobot:
         """Real time: one step per timestep of the wall clock, while the engine is running and no stream drives it.
 
         At normal priority, not the bridge's real-time one (wire.realtime), which its threads inherit: the
-        engine stands for the robot, and a robot's simulation catching up after a stall must never hold a
-        core from the bridge's callbacks and watchdog (on SCHED_RR it could, for a 100 ms timeslice).
+        engine stands for the robot, and a robot's simulation must never hold a core or the GIL from the
+        bridge's callbacks and watchdog. Measured in benchmarks.physics (paper, whole stack and browser): at
+        normal priority real-time factor 0.97, step p99 1.2 ms, the bridge's per-command p99 0.64x the
+        quasi-static one's; one real-time priority below the bridge's, 0.88, 2.2 ms, 1.89x and a watchdog
+        hold in 1 of 3 motions; at the bridge's own, before its commands stopped taking the engine's lock,
+        9.7x and 2 holds in 3.
         """
         try:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))  # 0: this thread, on Linux
