@@ -143,6 +143,9 @@ def test_leaning_is_what_keeps_the_robot_up(world, paper_path):
         )
     print(f"with supports: max tilt {tilt:.2f}°")
     assert tilt < 2.0
+    # the paper's point: at waypoint 8 the FZMP (the engine's, from its own centre of mass) is past the
+    # soles' front edge, 0.16 m, where no robot standing on its soles alone could hold it
+    assert np.linalg.norm(at[8].fzmp - centre) > 0.16 + 0.04
     assert max(at[8].gamma) > 20.0  # it stays up by leaning: the forearms carry the load at the far end
     # the soles' centre of pressure stays on the soles: the supports hold it inside the polygon
     assert max(np.max(np.abs(m.zmp - centre) - [0.23, 0.16]) for m in every) < 1e-3
@@ -180,3 +183,36 @@ def test_valkyries_path_in_physics_holds_its_zmp_until_its_forearm_mesh_misses_t
     for k in free:
         assert np.linalg.norm(at[k].zmp - plan.waypoints[k].evaluation.zmp) < 1e-3, k
     assert np.all(at[lean].gamma < 1.0), at[lean].gamma  # the model error the product must live with
+
+
+def test_the_simulated_faults_and_noise_work_on_the_engine_too(world):
+    """--fail-after: the interface stops answering at command N, for good; --q-noise and --force-noise are on what
+    is reported, never on the physics."""
+    r = EngineRobot(world.robot, world.scene, world.candidates, world.q_start, EngineConfig(lockstep=True), fail_after=2)
+    try:
+        r.command(world.q_start, np.zeros(world.robot.nq), t=0.0)
+        with pytest.raises(ConnectionError, match="stopped answering after 2 commands"):
+            r.command(world.q_start, np.zeros(world.robot.nq), t=0.01)  # the second, as on the quasi-static robot
+        with pytest.raises(ConnectionError):
+            r.measure()  # and for good
+    finally:
+        r.close()
+    r = EngineRobot(
+        world.robot,
+        world.scene,
+        world.candidates,
+        world.q_start,
+        EngineConfig(lockstep=True),
+        q_noise=1e-3,
+        force_noise=0.5,
+        seed=1,
+    )
+    try:
+        _stand(world, r)
+        true = r.latest
+        a, b = r.measure(), r.measure()
+    finally:
+        r.close()
+    assert 0 < np.abs(a.q - true.q).max() < 6e-3 and not np.array_equal(a.q, b.q)
+    assert np.all((a.gamma > 0) == (true.gamma > 0)) and not np.array_equal(a.gamma, true.gamma)
+    np.testing.assert_array_equal(a.zmp, true.zmp)  # the soles' measurement is the physics'

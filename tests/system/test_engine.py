@@ -117,3 +117,21 @@ def test_without_the_edges_and_with_no_zmp_fault_the_robot_tips(tmp_path, scene)
     tilt = np.degrees(max(s.tilt for s in states))
     print(f"end {end.mode}; max tilt {tilt:.1f}°")
     assert tilt > 5.0
+
+
+def test_without_the_edges_the_bridge_faults_and_holds_and_the_robot_stays_up(tmp_path, scene):
+    """The same world with the ZMP fault on: the measured ZMP leaves r_s (at the start, or as the bar moves out:
+    the FZMP starts 2 mm inside it), the bridge faults and holds, and the robot, held inside its soles, stays up."""
+    stack = Stack(tmp_path, bridge_args=["--backend", "mujoco", "--lockstep", "--no-supports"])
+    try:
+        if stack.state.mode != "FAULT":
+            plan = stack.goal(1, list(scene.path_xy()[-1]))
+            reply = stack.approve(plan.plan_id)
+            assert reply.accepted, reply.reason
+        end = stack.wait_mode("FAULT", timeout=30)
+        time.sleep(1.0)  # the hold, in physics
+        print(f"{end.fault}; tilt {np.degrees(stack.state.tilt):.2f}°")
+        assert "measured ZMP" in end.fault
+        assert stack.state.tilt < np.radians(1.0) and stack.state.mode == "FAULT"
+    finally:
+        stack.close()
