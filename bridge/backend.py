@@ -32,6 +32,23 @@ class Measurement:
     tilt: float = 0.0
 
 
+@dataclass
+class FailAfter:
+    """A simulated fault of the robot's interface (--fail-after): from command `after` on, every call raises."""
+
+    after: int | None = None
+    commands: int = 0
+
+    def command(self) -> None:
+        """Count a command, then check."""
+        self.commands += 1
+        self.check()
+
+    def check(self) -> None:
+        if self.after is not None and self.commands >= self.after:
+            raise ConnectionError(f"simulated: the robot's interface stopped answering after {self.after} commands")
+
+
 class Backend(Protocol):
     joint_names: list[str]
 

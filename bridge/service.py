@@ -44,37 +44,21 @@ TICK_NS = 1_000_000
 VERIFIED = 8
 
 
+def _simulated(cfg: BridgeConfig) -> dict:
+    """What the simulated robots take of the bridge's settings: the bar, the sensors' noise, the interface's fault."""
+    return dict(bar_mass=cfg.bar_mass, q_noise=cfg.q_noise, force_noise=cfg.force_noise, seed=cfg.seed, fail_after=cfg.fail_after)
+
+
 def simulated(world: World, cfg: BridgeConfig) -> Backend:
     """The quasi-static simulated robot (bridge.sim), at the world's initial grasp."""
-    return SimRobot(
-        world.robot,
-        world.scene,
-        world.candidates,
-        world.q_start,
-        bar_mass=cfg.bar_mass,
-        q_noise=cfg.q_noise,
-        force_noise=cfg.force_noise,
-        seed=cfg.seed,
-        fail_after=cfg.fail_after,
-    )
+    return SimRobot(world.robot, world.scene, world.candidates, world.q_start, **_simulated(cfg))
 
 
 def engine(world: World, cfg: BridgeConfig) -> Backend:
     """The robot in MuJoCo (bridge.engine), at the world's initial grasp."""
     from bridge.engine.robot import EngineRobot  # MuJoCo and the meshes: only for this backend
 
-    return EngineRobot(
-        world.robot,
-        world.scene,
-        world.candidates,
-        world.q_start,
-        cfg.engine,
-        bar_mass=cfg.bar_mass,
-        q_noise=cfg.q_noise,
-        force_noise=cfg.force_noise,
-        seed=cfg.seed,
-        fail_after=cfg.fail_after,
-    )
+    return EngineRobot(world.robot, world.scene, world.candidates, world.q_start, cfg.engine, **_simulated(cfg))
 
 
 #: the robot interfaces the bridge can drive, by --backend name: the quasi-static model (bridge.sim),

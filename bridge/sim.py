@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import nnls
 
-from bridge.backend import Measurement
+from bridge.backend import FailAfter, Measurement
 from bridge.errors import BridgeError
 from planner.model import Robot
 from planner.physics import ACTIVE_FORCE, CONTACT_TOLERANCE, controller, statics, torque
@@ -69,22 +69,16 @@ class SimRobot:
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
         self.data = robot.model.createData()
-        # a simulated fault of the robot's interface: from this command on, every call raises
-        self.fail_after, self.commands = fail_after, 0
-
-    def _alive(self) -> None:
-        if self.fail_after is not None and self.commands >= self.fail_after:
-            raise ConnectionError(f"simulated: the robot's interface stopped answering after {self.fail_after} commands")
+        self.interface = FailAfter(fail_after)
 
     def command(self, q_des: np.ndarray, tau: np.ndarray, t: float | None = None) -> None:
-        self.commands += 1
-        self._alive()
+        self.interface.command()
         self.q = np.array(q_des, dtype=float)
         self.tau = np.array(tau, dtype=float)
 
     def hold(self, tau: np.ndarray) -> None:
         """The servos keep q; the arms push with the bridge's holding torque."""
-        self._alive()
+        self.interface.check()
         self.tau = np.array(tau, dtype=float)
 
     def support_forces(self) -> tuple[np.ndarray, list, list[np.ndarray], np.ndarray]:
@@ -127,7 +121,7 @@ class SimRobot:
         return x[: len(subset)], residual
 
     def measure(self) -> Measurement:
-        self._alive()
+        self.interface.check()
         gamma, unit, points, h_c = self.support_forces()
         if self.force_noise > 0:
             gamma = np.maximum(gamma + self.rng.normal(0.0, self.force_noise, gamma.shape) * (gamma > 0), 0.0)

@@ -33,7 +33,7 @@ import time
 import mujoco
 import numpy as np
 
-from bridge.backend import Measurement
+from bridge.backend import FailAfter, Measurement
 from bridge.engine.config import EngineConfig
 from bridge.engine.servo import Gains, gains
 from bridge.engine.world import EngineModel, build
@@ -86,7 +86,7 @@ class EngineRobot:
         self.tau = np.zeros(len(q0))
         self.q_noise, self.force_noise = float(q_noise), float(force_noise)
         self.rng = np.random.default_rng(seed)
-        self.fail_after, self.commands = fail_after, 0
+        self.interface = FailAfter(fail_after)
         self.lock = threading.Lock()
         self.running = False  # nothing moves before the bridge's first hold or command
         self.streaming = False  # lock-step: a stream drives the engine
@@ -171,14 +171,9 @@ class EngineRobot:
                     self.viewer.sync()
 
     # -- the Backend ------------------------------------------------------------
-    def _alive(self) -> None:
-        if self.fail_after is not None and self.commands >= self.fail_after:
-            raise ConnectionError(f"simulated: the robot's interface stopped answering after {self.fail_after} commands")
-
     def command(self, q_des: np.ndarray, tau: np.ndarray, t: float | None = None) -> None:
         """Track q_des with feed-forward tau; in lock-step, advance the engine to the command's stream time t (s)."""
-        self.commands += 1
-        self._alive()
+        self.interface.command()
         self.target = (np.array(q_des, float), np.array(tau, float))
         if not self.cfg.lockstep:
             if self.stream_t is None:  # a stream's first command: its clock for the push
@@ -198,14 +193,14 @@ class EngineRobot:
 
     def hold(self, tau: np.ndarray) -> None:
         """Hold the measured q with this torque and the same servo; the engine runs in real time."""
-        self._alive()
+        self.interface.check()
         with self.lock:
             self.target = (self.d.qpos[self.world.qpos].copy(), np.array(tau, float))
             self.running, self.streaming, self.stream_t = True, False, None
 
     def measure(self) -> Measurement:
         """The engine's latest state (at most MEASURE_EVERY steps old), with the sensors' noise."""
-        self._alive()
+        self.interface.check()
         m = self.latest
         if self.q_noise == 0 and self.force_noise == 0:
             return m
