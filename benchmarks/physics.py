@@ -84,8 +84,9 @@ def _execute(stack: Stack, target, timeout: float) -> tuple[schema.Plan, int]:
 def _startup_fault(stack: Stack) -> str:
     """The fault the bridge latched before any plan, "" when none; reset, so the goal can run.
 
-    Valkyrie on mujoco: the first measurement, before the engine's first step, has no floor
-    contact (the ZMP is NaN) and the bridge latches FAULT at once. It is reported, not hidden."""
+    A start-up fault is reported, not hidden: on mujoco the engine settles its contacts in real time
+    while the bridge holds, and the first runs of this benchmark met Valkyrie's NaN ZMP there (its soles
+    exactly on the floor, no contact listed; they now sink 0.1 mm, bridge.engine.world)."""
     time.sleep(1.0)  # the engine settles in real time while the bridge holds
     state = stack.state
     if state.mode != "FAULT":

@@ -41,7 +41,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge.verify import ZMP_TOL, Prediction, Predictor, Reference, VerifiedPlan
-from planner.planning import interpolate
 from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
 
@@ -295,7 +294,8 @@ class Guard:
                 return self._reject(
                     "joint-limit", f"cmd seq {seq}: {self.joint_names[j]} at {q_des[j]:.3f} rad is outside its limits"
                 )
-            stray = np.abs(q_des - interpolate(plan.path, min(phase, plan.last)))
+            at = plan.at(phase)  # its path point too: the stray below and the prediction's reading are of it
+            stray = np.abs(q_des - at.q)
             if stray.max() > rules.path_tolerance:
                 j = int(np.argmax(stray))
                 return self._reject(
@@ -316,7 +316,6 @@ class Guard:
                     "velocity",
                     f"cmd seq {seq}: {self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s",
                 )
-            at = plan.at(phase)
             ref = at.tau
             off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
             if (off > 0).any():

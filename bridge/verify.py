@@ -298,7 +298,7 @@ class Prediction:
     """What one command would do to the robot, by the bridge's model.
 
     Attributes:
-        gamma: (k,) N, the support the command's torque pushes (Reference.pushed).
+        gamma: (k,) N, the support the command's torque pushes at its q_des (Predictor).
         lost: (k,) bool, where γ̂ is pushed onto a link that the command's q_des lifts
             farther than CONTACT_TOLERANCE from its edge or rim: it carries nothing.
         zmp: m, the ZMP's distance from the centre at q_des with γ̂ (Eqs. 1-4,

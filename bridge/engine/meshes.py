@@ -6,8 +6,8 @@ first use each collision mesh is converted to STL (trimesh + pycollada) into the
 repository or the installed package. The URDF is rewritten beside them:
 - every <collision> mesh points at its STL, by absolute path;
 - every <visual> is dropped (the engine collides; the GUI draws the original);
-- every link lighter than VIRTUAL_MASS loses its <inertial>: Valkyrie's five IMU frames
-  (1e-7 kg, inertia 1e-22 kg·m²) are sensors' frames, not bodies, and MuJoCo refuses an
+- every link lighter than VIRTUAL_MASS loses its <inertial>: Valkyrie's five sensor frames
+  (IMU, cameras, foot force sensors: 1e-7 kg, inertia 1e-22 kg·m²) are sensors' frames, not bodies, and MuJoCo refuses an
   inertia that small ("inertia must have positive eigenvalues").
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 from assets import cache_dir
 from bridge.errors import BridgeError
 
-#: kg: a link this light is a frame, not a body (Valkyrie's IMU links are 1e-7 kg; its lightest body, 0.01 kg)
+#: kg: a link this light is a frame, not a body (Valkyrie's sensor frames are 1e-7 kg; its lightest body, 0.01 kg)
 VIRTUAL_MASS = 1e-6
 
 

@@ -10,7 +10,7 @@ latest command. Two clocks:
   it runs in real time: what a hold does to the robot is for physics to say, and takes time.
 
 Everything it reports is what the engine computes (never the planner's statics):
-- q, q̇ and the applied τ of the free joints;
+- q and the applied τ of the free joints;
 - the support forces: the contact forces between each support link and its rim or
   edges, summed per candidate (γ their magnitude, friction included);
 - the bar's centre and the hands' grasp points;
@@ -37,7 +37,6 @@ from bridge.backend import FailAfter, Measurement
 from bridge.engine.config import EngineConfig
 from bridge.engine.servo import Gains, gains
 from bridge.engine.world import EngineModel, build
-from bridge.errors import BridgeError
 from planner.model import Robot
 from planner.scene import Scene
 
@@ -288,7 +287,3 @@ class EngineRobot:
         """[engine s, wall s, steps, late steps, then each of the latest steps' cost in ns]: the real-time
         factor is engine s over wall s of free running (bridge --stats writes it on exit)."""
         return np.concatenate([[self.free_engine_s, self.free_wall_s, self.steps, self.late], self.step_costs()])
-
-
-def engine_error(exc: Exception) -> BridgeError:
-    return BridgeError(f"MuJoCo: {type(exc).__name__}: {exc}")
