@@ -526,6 +526,12 @@ class Gui:
         live = sup.live
         alive = " · ".join(f"{p} {'alive' if a else '**LOST**'}" for p, a in sup.alive.items())
         lines = [f"## {live.mode if live is not None else 'NO BRIDGE STATE'}", alive]
+        if live is not None and live.riding:
+            # the planner's stream is late: the motion goes on, but the supervisor should know it is the bridge's alone
+            lines.append(
+                f"**RIDING THROUGH** for {live.ridden_ms:.0f} ms: no command from the planner; the bridge follows "
+                "the verified plan alone, and holds if the stream does not come back"
+            )
         if sup.seq_warning is not None:
             lines.append(sup.seq_warning.text(time.monotonic()))
         if view in (View.PLANNING, View.PREVIEW):

@@ -171,6 +171,8 @@ class Live:
     hands: np.ndarray
     phase: float  # along the approved plan's path: 0 at its start_q, k at waypoint k − 1
     tilt: float  # rad, ≥ 0: the base's tilt from its starting orientation
+    riding: bool  # the stream went quiet: the bridge follows the verified plan alone
+    ridden_ms: float  # ms, that ride-through so far (or the last one's length)
     object: np.ndarray  # (3,) m, the bar's centre
     plan_id: str
     fault: str
@@ -194,6 +196,8 @@ class Live:
             hands=u(st.hands, (2, 3), "hands"),
             phase=st.phase,
             tilt=st.tilt,
+            riding=st.riding,
+            ridden_ms=st.ridden_ms,
             object=u(st.object, 3, "object"),
             plan_id=st.plan_id,
             fault=st.fault,

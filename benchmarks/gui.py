@@ -61,7 +61,11 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
     run_dir.mkdir()
     # the product's segment time and watchdog; the stack's mTLS bus, as `glovebox up` runs it
     stack = Stack(
-        run_dir, segment_time=PlannerConfig().segment_s, watchdog_ms=None, up=("--solver", solver, "--scene", scene_name)
+        run_dir,
+        segment_time=PlannerConfig().segment_s,
+        watchdog_ms=None,
+        ride_through_ms=None,
+        up=("--solver", solver, "--scene", scene_name),
     )
     port = stack.gui_port
     parts = []

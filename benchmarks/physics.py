@@ -154,6 +154,7 @@ def run(tmp: Path, scene_name: str, backend: str, rate: float, lockstep: bool = 
         home,
         segment_time=PlannerConfig().segment_s,
         watchdog_ms=None,
+        ride_through_ms=None,
         bridge_args=bridge,
         planner_args=["--scene", scene_name, "--rate", str(rate)],
         app_port=port,
@@ -249,6 +250,7 @@ def _wide_one(tmp: Path, scene_name: str, backend: str, rate: float, target) -> 
         home,
         segment_time=PlannerConfig().segment_s,
         watchdog_ms=None,
+        ride_through_ms=None,
         bridge_args=bridge,
         planner_args=["--scene", scene_name, "--rate", str(rate)],
     )

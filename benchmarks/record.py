@@ -38,6 +38,7 @@ def run(tmp: Path, seconds: float, record: bool) -> dict:
         bridge_args=["--stats", str(stats)],
         planner_args=["--rate", "1000"],
         watchdog_ms=None,
+        ride_through_ms=None,
     )
     out = tmp / f"rec-{record}"
     try:

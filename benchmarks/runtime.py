@@ -13,13 +13,19 @@ and a probe session that decodes every state and command. Side by side in one ru
   sequence numbers that never arrived.
 - going to hold, three ways: an abort put on `abort`; the planner SIGKILLed (the
   bridge sees its liveliness token go); and the planner SIGSTOPped, which a
-  liveliness token does not reveal for a lease, so only the watchdog catches it.
+  liveliness token does not reveal for a lease, so only the stream's silence tells:
+  the bridge rides through on its verified plan (bridge.safety), then holds.
   Each is timed from the event to the bridge's own stamp of its mode change.
+- side by side with the bridge as it was before the ride-through (`--ride-through-ms 0`:
+  the 20 ms watchdog holds): interleaved 1 kHz streams (rows held on a stall), the same
+  hold events, and a 50 ms SIGSTOP of the planner, which the ride-through should carry
+  to the goal.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import tempfile
 import time
@@ -33,6 +39,7 @@ from glovebox.harness import FLAGS, VIEW, Stack, chromium, free_port, log_in, ne
 from wire import schema
 
 TARGET = [0.0, 1.02]
+START = [0.0, 0.62]  # the paper path's start
 SEGMENTS = 8  # the paper path's
 
 
@@ -53,8 +60,20 @@ def browser_on(port: int, home: Path):
             browser.close()
 
 
+#: the bridge before the ride-through: its flag, for the side-by-side rows
+BEFORE = ["--ride-through-ms", "0"]
+SKIPPED = re.compile(r"\((\d+) ticks skipped after stalls\)")
+
+
 def stream(
-    tmp: Path, rate: float, qos: str, seconds: float, browser: bool = True, awake: bool = True, secure: bool = True
+    tmp: Path,
+    rate: float,
+    qos: str,
+    seconds: float,
+    browser: bool = True,
+    awake: bool = True,
+    secure: bool = True,
+    ride: bool = True,
 ) -> dict:
     stats = tmp / f"stats-{qos}-{rate:.0f}-{time.monotonic_ns()}.npy"
     port = free_port()
@@ -62,8 +81,9 @@ def stream(
     stack = Stack(
         tmp,
         watchdog_ms=None,
+        ride_through_ms=None,
         segment_time=seconds / SEGMENTS,
-        bridge_args=["--stats", str(stats), *sleep],
+        bridge_args=["--stats", str(stats), *sleep, *([] if ride else BEFORE)],
         planner_args=["--rate", str(rate), "--cmd-qos", qos, *sleep],
         app_port=port,
         secure=secure,
@@ -75,8 +95,12 @@ def stream(
             stack.wait_mode("EXECUTING")
             stack.wait_done(seconds * 2 + 10)
             end = stack.state
+            said = [m.text for m in stack.statuses if m.process == "planner"]
+            ridden_max = max((st.ridden_ms for st in stack.states), default=0.0)
     finally:
         stack.close()
+    # the planner skips the ticks a stall made it miss (planner_service.service): not lost on the bus
+    skipped = sum(int(m.group(1)) for text in said if (m := SKIPPED.search(text)))
     seq, stamp, recv, busy = np.load(stats).T
     lat = (recv - stamp) / 1e6
     gaps = np.diff(recv) / 1e6 - 1e3 / rate
@@ -85,15 +109,21 @@ def stream(
         "qos": qos
         + ("" if secure else ", tcp (--insecure)")
         + ("" if browser else ", no browser")
-        + ("" if awake else ", CPUs may sleep"),
+        + ("" if awake else ", CPUs may sleep")
+        + ("" if ride else ", **no ride-through** (before)"),
+        "ride": ride,
         "n": len(seq),
         "p50": np.median(lat),
         "p99": np.percentile(lat, 99),
         "max": lat.max(),
         "jitter_p99": np.percentile(np.abs(gaps), 99),
-        "lost": int(seq.max()) + 1 - len(np.unique(seq)),  # gaps in what arrived; a hold ends the stream early
+        "lost": int(seq.max()) + 1 - len(np.unique(seq)) - skipped,  # gaps in what arrived; a hold ends the stream early
+        "skipped": skipped,
+        "rides": end.rides,
+        "ridden_max": ridden_max,
         "rejected": end.rejected,
         "ended": end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}",
+        "held": end.mode != "IDLE",
         "gap_max": np.max(np.diff(recv)) / 1e6,
         "busy_p50": np.median(busy) / 1e6,
         "busy_p99": np.percentile(busy, 99) / 1e6,
@@ -137,16 +167,36 @@ def _reset(stack: Stack) -> None:
     stack.wait_mode("IDLE")
 
 
-def holds(tmp: Path, cycles: int) -> dict[str, np.ndarray]:
-    out = {"abort": [], "planner SIGKILL (liveliness)": [], "planner SIGSTOP (watchdog only)": []}
+HOLDS = ("abort", "planner SIGKILL (liveliness)", "planner SIGSTOP (stream silent)")
+
+
+def holds(tmp: Path, cycles: int, ride: bool = True) -> tuple[dict[str, np.ndarray], list[str]]:
+    """ms from each event to the hold, by event; and how each 50 ms SIGSTOP of the planner ended."""
+    out = {name: [] for name in HOLDS}
+    stalls: list[str] = []
     port = free_port()
-    stack = Stack(tmp, segment_time=0.5, app_port=port, watchdog_ms=None)
+    stack = Stack(
+        tmp, segment_time=0.5, app_port=port, watchdog_ms=None, ride_through_ms=None, bridge_args=[] if ride else BEFORE
+    )
     with browser_on(port, stack.home):
-        _holds(stack, cycles, out)
-    return {k: np.array(v) for k, v in out.items()}
+        _holds(stack, cycles, out, stalls)
+    return {k: np.array(v) for k, v in out.items()}, stalls
 
 
-def _holds(stack: Stack, cycles: int, out: dict) -> None:
+def _stall_50ms(stack: Stack) -> str:
+    """Plan, approve, SIGSTOP the planner for 50 ms mid-motion: how the motion ended."""
+    plan = stack.goal(int(time.time_ns() % 2**31), TARGET)
+    assert plan.feasible and stack.approve(plan.plan_id).accepted, plan.reason
+    stack.wait_mode("EXECUTING")
+    time.sleep(0.5)
+    stack.procs["planner"].send_signal(signal.SIGSTOP)
+    time.sleep(0.05)
+    stack.procs["planner"].send_signal(signal.SIGCONT)
+    end = stack.wait_done(20)
+    return "IDLE at the goal" if end.mode == "IDLE" else f"{end.mode}: {end.fault}"
+
+
+def _holds(stack: Stack, cycles: int, out: dict, stalls: list[str]) -> None:
     try:
         for _ in range(cycles):
 
@@ -161,10 +211,20 @@ def _holds(stack: Stack, cycles: int, out: dict) -> None:
                 stack.procs["planner"].send_signal(signal.SIGSTOP)
                 return "HOLD"
 
-            out["planner SIGSTOP (watchdog only)"].append(_cycle_to_hold(stack, stop))
+            out["planner SIGSTOP (stream silent)"].append(_cycle_to_hold(stack, stop))
             stack.procs["planner"].send_signal(signal.SIGCONT)
             _abort_stream(stack)
             _reset(stack)
+
+            stalls.append(_stall_50ms(stack))
+            if stack.state.mode != "IDLE":
+                _abort_stream(stack)
+                _reset(stack)
+            elif schema.unpack(stack.state.object, 3)[1] > 0.8:  # back to the start: the next cycle plans the same path
+                plan = stack.goal(int(time.time_ns() % 2**31), START)
+                assert plan.feasible and stack.approve(plan.plan_id).accepted
+                stack.wait_mode("EXECUTING")
+                stack.wait_done(20)
 
             def kill():
                 stack.procs["planner"].send_signal(signal.SIGKILL)
@@ -196,7 +256,13 @@ def main() -> None:
                           stream(tmp, 1000.0, "realtime", args.seconds, browser=False, secure=False)))  # fmt: skip
         streams += [r for pair in pairs for r in pair]
         streams.append(stream(tmp, 1000.0, "realtime", args.seconds, awake=False))
-        hold = holds(tmp, args.cycles)
+        versus = []  # (with the ride-through, before it), 1 kHz with the browser, interleaved
+        for _ in range(args.rounds):
+            versus.append((stream(tmp, 1000.0, "realtime", args.seconds),
+                           stream(tmp, 1000.0, "realtime", args.seconds, ride=False)))  # fmt: skip
+        streams += [r for pair in versus for r in pair]
+        hold, stalls = holds(tmp, args.cycles)
+        hold_before, stalls_before = holds(tmp, args.cycles, ride=False)
     lines = [
         f"`python -m benchmarks.runtime --seconds {args.seconds:g} --cycles {args.cycles} --rounds {args.rounds}`, "
         f"{time.strftime('%Y-%m-%d')}.",
@@ -210,13 +276,14 @@ def main() -> None:
         f"Command stream, {args.seconds:g} s of the paper path per row:",
         "",
         "| rate | cmd QoS | commands | latency p50 (ms) | p99 | max | jitter p99 (ms) | longest gap (ms) | lost "
-        "| rejected | bridge per command p50 (ms) | p99 | ended |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| skipped | rides (longest, ms) | rejected | bridge per command p50 (ms) | p99 | ended |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in streams:
         lines.append(
             f"| {r['rate']:.0f} Hz | {r['qos']} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | {r['max']:.2f} | "
-            f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['rejected']} | {r['busy_p50']:.3f} | "
+            f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['skipped']} | "
+            f"{r['rides']} ({r['ridden_max']:.1f}) | {r['rejected']} | {r['busy_p50']:.3f} | "
             f"{r['busy_p99']:.3f} | {r['ended']} |"
         )
     for rate in (500.0, 1000.0):
@@ -225,17 +292,61 @@ def main() -> None:
         lines.append(f"At {rate:.0f} Hz, p99 latency default/realtime = {base['p99'] / ours['p99']:.2f}x.")
     lines += [
         "",
-        f"Time to hold, {args.cycles} cycles each, from the event to the bridge's stamp of its mode change:",
+        "Lost: seqs that never reached the bridge, less those the planner skipped after a stall (it goes on at the",
+        "tick due, not in a burst). Rides: the bridge's ride-throughs (bridge.safety), and the longest.",
         "",
-        "| event | median (ms) | p95 | max |",
-        "|---|---|---|---|",
+        f"Time to hold, {args.cycles} cycles each, from the event to the bridge's stamp of its mode change, with the",
+        "ride-through (the product) and before it (`--ride-through-ms 0`), one stack each, one after the other:",
+        "",
+        "| event | with: median (ms) | p95 | max | before: median (ms) | p95 | max |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for name, v in hold.items():
-        lines.append(f"| {name} | {np.median(v):.2f} | {np.percentile(v, 95):.2f} | {v.max():.2f} |")
-    kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (watchdog only)"])
-    lines += ["", f"Median ratio watchdog-only / liveliness: {stop / kill:.1f}x.", ""]
+    for name in HOLDS:
+        v, b = hold[name], hold_before[name]
+        lines.append(
+            f"| {name} | {np.median(v):.2f} | {np.percentile(v, 95):.2f} | {v.max():.2f} "
+            f"| {np.median(b):.2f} | {np.percentile(b, 95):.2f} | {b.max():.2f} |"
+        )
+    carried = sum(x == "IDLE at the goal" for x in stalls)
+    carried_before = sum(x == "IDLE at the goal" for x in stalls_before)
+    lines += [
+        "",
+        f"A 50 ms SIGSTOP of the planner mid-motion, {args.cycles} times: with the ride-through {carried} of "
+        f"{len(stalls)} ended IDLE at the goal; before it {carried_before} of {len(stalls_before)}"
+        + (
+            f" ({'; '.join(sorted(set(x for x in stalls_before if x != 'IDLE at the goal')))[:300]})"
+            if carried_before < len(stalls_before)
+            else ""
+        )
+        + (
+            f". With it, not carried: {'; '.join(x for x in stalls if x != 'IDLE at the goal')[:300]}"
+            if carried < len(stalls)
+            else ""
+        )
+        + ".",
+    ]
+    ours = [r for r in streams if r["ride"]]
+    before = [r for r in streams if not r["ride"]]
+    held = sum(r["held"] for r in ours)
+    lines += [
+        "",
+        f"Rows that ended in HOLD: with the ride-through {held} of {len(ours)} (target 0"
+        + (": met" if held == 0 else ": **not met**")
+        + f"); before it {sum(r['held'] for r in before)} of {len(before)}. Interleaved 1 kHz pairs with the browser, "
+        "p99 latency with / before: " + ", ".join(f"{a['p99']:.3f} / {b['p99']:.3f}" for a, b in versus) + " ms.",
+    ]
+    kill, stop = np.median(hold["planner SIGKILL (liveliness)"]), np.median(hold["planner SIGSTOP (stream silent)"])
+    stop_before = np.median(hold_before["planner SIGSTOP (stream silent)"])
+    kill_before = np.median(hold_before["planner SIGKILL (liveliness)"])
+    lines += [
+        "",
+        f"Median SIGSTOP -> hold with / before the ride-through: {stop / stop_before:.1f}x ({stop:.1f} / "
+        f"{stop_before:.1f} ms: the ride-through's 100 ms, the period and the 4 ms margin, against the 20 ms "
+        f"watchdog). SIGKILL -> hold with / before: {kill / kill_before:.2f}x ({kill:.1f} / {kill_before:.1f} ms).",
+        "",
+    ]
     fast = next(r for r in streams if r["rate"] == 1000.0 and r["qos"] == "realtime")
-    quiet, asleep = pairs[0][0], streams[-1]
+    quiet, asleep = pairs[0][0], next(r for r in streams if "CPUs may sleep" in r["qos"])
     added = [tls["p99"] - tcp["p99"] for tls, tcp in pairs]
     lines += [
         f"mTLS + access control against plain tcp, 1 kHz, no browser, {args.rounds} interleaved rounds: p99 "

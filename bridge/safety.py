@@ -18,8 +18,11 @@ itself (bridge.verify) and to its own monotonic clock:
   so no skew between the machines' clocks and no step of the bridge's wall clock
   enters (a step of the sender's clock makes its commands stale or "from the
   future", and the watchdog holds);
-- q_des stays on the path at its phase, within the joint limits, at no more than
-  the URDF's joint velocities between accepted commands;
+- q_des stays on the path at its phase and within the joint limits; no farther than max_step from
+  where the bridge is on the path (the last accepted command's time, run on by the bridge's clock:
+  a stream that resumes on the path is accepted after a stall, one that lags or leaps is not); and
+  no faster than the URDF's joint velocities from what the robot was last sent (a command, or
+  the ride-through's reference);
 - tau_ff is the verified torque (the equilibrium of the plan) at its phase, within tau_relative + tau_absolute;
 - what q_des and tau_ff (clamped to the efforts) would do keeps the ZMP inside r_s, by the
   bridge's model (bridge.verify.Predictor): the tolerances above are filters, not physics.
@@ -27,6 +30,18 @@ itself (bridge.verify) and to its own monotonic clock:
   by the simulated robot's statics, and so does 0.015 rad on the paper's left shoulder, which
   lifts its forearm off): the ZMP would leave
   the circle and the bridge fault, so such a command never reaches the robot.
+
+A stream that goes quiet is ridden through (`Guard.tick`), as IHMC's controller integrates a
+streamed input forward for its `stream_integration_duration`: once no valid command has come
+for a period plus ride_margin_ms, and while the planner's liveliness token is there, the
+bridge sends the robot its own verified reference (q and τ of the plan, at the phase its clock
+gives from the last accepted command) under the same jump, velocity and ZMP rules, for at most
+ride_through_ms, then holds. A command that comes back takes over; one from more than
+ride_margin_ms behind where the ride has taken the robot is refused ("behind"), so none takes
+it back along the path. Without a ride (none configured, no token, not yet streaming) the
+watchdog holds after watchdog_ms, as before. Nothing else waits for the ride: an abort, a
+fault and the loss of the planner's token hold at once, and the measured ZMP is checked in
+every mode.
 """
 
 from __future__ import annotations
@@ -41,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge.verify import ZMP_TOL, Prediction, Predictor, Reference, VerifiedPlan
+from planner.planning import interpolate
 from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
 
@@ -55,7 +71,17 @@ class Rules:
     #: N, a plan's starting support against the measured one, to approve: 10% of it plus this
     #: (the sensor's noise, 0.5 N in the simulator's test of it, four times over)
     start_force_tolerance: float = 2.0
-    watchdog_ms: float = 20.0  # no valid command for this long while executing → HOLD
+    watchdog_ms: float = 20.0  # no valid command for this long while executing, and no ride-through → HOLD
+    #: ms the bridge follows the verified plan alone when the stream goes quiet, then HOLD (0: never).
+    #: This machine stalls a process for 30-95 ms now and then (benchmarks.runtime's longest gaps), and
+    #: each such stall used to cost an abort-reset-replan; 100 ms covers them, and is still short against
+    #: the supervisor's own reaction (an abort is a human's, a few hundred ms). On the paper path at
+    #: the product's pace (0.5 s a waypoint) 100 ms of the plan is 1 cm of the bar, and 0.046 rad of
+    #: its fastest joint (0.46 rad/s): planned motion, verified, and no more of it
+    ride_through_ms: float = 100.0
+    #: ms past the stream's period before the ride-through starts: 4x the 1 kHz stream's jitter p99
+    #: here (0.76-1.05 ms, benchmarks.runtime), so jitter alone does not start one
+    ride_margin_ms: float = 4.0
     max_age_ms: float = 50.0  # a command this much older (or newer) than the freshest of its stream is refused
     first_command_ms: float = 1000.0  # ARMED with no stream for this long → HOLD
     #: tau_ff may differ from the verified torque by this share of it plus tau_absolute (N·m), per
@@ -104,6 +130,14 @@ class Limits:
     def first_command_ns(self) -> int:
         return int(self.rules.first_command_ms * 1e6)
 
+    @property
+    def ride_through_ns(self) -> int:
+        return int(self.rules.ride_through_ms * 1e6)
+
+    @property
+    def ride_margin_ns(self) -> int:
+        return int(self.rules.ride_margin_ms * 1e6)
+
 
 @dataclass
 class Decision:
@@ -116,6 +150,19 @@ class Decision:
     clamped: list[str] = field(default_factory=list)
     final: bool = False
     t: float = 0.0  # s, the command's stream time (seq / rate): where a lock-step engine advances to
+    rule: str = ""  # the rule that refused it
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What the guard's periodic check decided: a fault to hold on, or a ride-through's reference to send."""
+
+    fault: str = ""
+    ride: Decision | None = None
+    began: bool = False  # the ride's first reference
+
+
+QUIET = Tick()
 
 
 @dataclass
@@ -128,8 +175,12 @@ class Stream:
     start_ns: int | None = None  # the first command's receipt − seq / rate: when the stream began
     last_seq: int = -1
     last_phase: float = 0.0
-    last_q: np.ndarray | None = None
+    last_t: float = 0.0  # s, the last accepted command's stream time (seq / rate)
     last_ns: int = 0  # receipt of the last accepted command
+    sent_q: np.ndarray | None = None  # (n,) rad, what the robot was last sent: a command's q_des, or the ride's reference
+    sent_ns: int = 0  # when it was sent
+    sent_t: float = 0.0  # s, its stream time
+    ride_since: int | None = None  # when the ride-through in progress began; None while the stream is live
 
 
 #: plan ids remembered, to refuse other content under an id already seen
@@ -169,6 +220,9 @@ class Guard:
         self.last_reject = ""
         self.refusals: collections.Counter[str] = collections.Counter()
         self.clamped: list[str] = []
+        self.planner_alive = False  # the planner's liveliness token is there: the one condition to ride through
+        self.rides = 0  # ride-throughs since start
+        self.ridden_ns = 0  # the one in progress, or the last one's length
 
     @classmethod
     def of(cls, world: World, rules: Rules = Rules()) -> Guard:
@@ -238,7 +292,9 @@ class Guard:
                 reason = f"plan {plan.plan_id} starts {off:.3f} rad from the measured configuration; plan again"
                 return False, self.refuse("approve-start", reason)
             _, _, received_ns, stamp_ns = self.latest
-            self.stream = Stream(plan, armed_ns=now_ns, offset_ns=received_ns - stamp_ns, last_q=plan.path[0], last_ns=now_ns)
+            self.stream = Stream(
+                plan, armed_ns=now_ns, offset_ns=received_ns - stamp_ns, last_ns=now_ns, sent_q=plan.path[0], sent_ns=now_ns
+            )
             self.mode, self.fault, self.plan_id, self.phase = Mode.ARMED, "", plan.plan_id, 0.0
             self.support = plan.support_at(0.0)
             return True, "accepted"
@@ -248,7 +304,23 @@ class Guard:
         self.rejected += 1
         self.refusals[rule] += 1
         self.last_reject = reason
-        return Decision(False, reason)
+        return Decision(False, reason, rule=rule)
+
+    def _too_fast(self, q: np.ndarray, now_ns: int, st: Stream) -> str:
+        """Why going from what the robot was last sent to q now breaks a joint's velocity limit; "" when it does not.
+        One rule for the stream's commands and the ride's references."""
+        lim = self.limits
+        dt = max((now_ns - st.sent_ns) / 1e9, 1.0 / st.plan.rate_hz)
+        speed = np.abs(q - st.sent_q) / dt
+        if (speed > lim.velocity).any():
+            j = int(np.argmax(speed / lim.velocity))
+            return f"{self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s"
+        return ""
+
+    @staticmethod
+    def _clock_t(st: Stream, now_ns: int) -> float:
+        """s: where the bridge is on the stream: the last accepted command's time, run on by the bridge's clock."""
+        return st.last_t + (now_ns - st.last_ns) / 1e9
 
     def command(self, seq: int, stamp_ns: int, plan_id: str, q_des, tau_ff, phase: float, final: bool, now_ns: int) -> Decision:
         """Check one command, received at now_ns (monotonic); accepted ones come back with the torque clamped."""
@@ -279,6 +351,10 @@ class Guard:
                 return self._reject("stale", why)
             if age < -lim.max_age_ns:
                 return self._reject("stale", f"cmd seq {seq}: stamped {-age / 1e6:.1f} ms in the future of its stream")
+            behind = st.sent_t - stream_ns / 1e9
+            if behind > lim.ride_margin_ns / 1e9:  # it would take the robot back along the path
+                why = f"cmd seq {seq}: {behind * 1e3:.1f} ms behind where the bridge's ride-through has taken the robot"
+                return self._reject("behind", why)
             q_des, tau_ff = np.asarray(q_des, dtype=float), np.asarray(tau_ff, dtype=float)
             if q_des.shape != (self.n,) or tau_ff.shape != (self.n,):
                 why = f"cmd seq {seq}: q_des {q_des.shape} and tau_ff {tau_ff.shape} must both be ({self.n},)"
@@ -303,19 +379,18 @@ class Guard:
                     f"cmd seq {seq}: {self.joint_names[j]} strays {stray[j]:.3f} rad from the approved path "
                     f"(tolerance {rules.path_tolerance})",
                 )
-            step = np.abs(q_des - st.last_q)
+            # the jump: from where the bridge is on the path (the first command: from the plan's start), so a
+            # stream that resumes after a stall or a ride-through is accepted, and one that lags or leaps is not
+            here = st.sent_q if first else interpolate(plan.path, plan.phase_at(self._clock_t(st, now_ns)))
+            step = np.abs(q_des - here)
             if step.max() > rules.max_step:
                 j = int(np.argmax(step))
-                why = f"cmd seq {seq}: {self.joint_names[j]} jumps {step[j]:.3f} rad (limit {rules.max_step})"
+                name, limit = self.joint_names[j], rules.max_step
+                why = f"cmd seq {seq}: {name} is {step[j]:.3f} rad from where the bridge is on the path (limit {limit})"
                 return self._reject("jump", why)
-            dt = max((now_ns - st.last_ns) / 1e9, 1.0 / plan.rate_hz)
-            speed = step / dt
-            if (speed > lim.velocity).any():
-                j = int(np.argmax(speed / lim.velocity))
-                return self._reject(
-                    "velocity",
-                    f"cmd seq {seq}: {self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s",
-                )
+            fast = self._too_fast(q_des, now_ns, st)
+            if fast:
+                return self._reject("velocity", f"cmd seq {seq}: {fast}")
             ref = at.tau
             off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
             if (off > 0).any():
@@ -333,7 +408,10 @@ class Guard:
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(over)] if over.any() else []
             st.offset_ns = min(st.offset_ns, offset)
             st.start_ns = start_ns  # the first command's: a stream that runs fast drifts ahead of it, and is refused
-            st.last_seq, st.last_phase, st.last_q, st.last_ns = seq, phase, q_des, now_ns
+            st.last_seq, st.last_phase, st.last_t, st.last_ns = seq, phase, stream_ns / 1e9, now_ns
+            st.sent_q, st.sent_ns, st.sent_t = q_des, now_ns, stream_ns / 1e9
+            if st.ride_since is not None:  # the stream is back: it takes over from the ride's last reference
+                self.ridden_ns, st.ride_since = now_ns - st.ride_since, None
             self.phase, self.support = phase, at.support
             self.accepted += 1
             self.mode = Mode.EXECUTING
@@ -355,18 +433,60 @@ class Guard:
                 rejected=self.rejected,
                 last_reject=self.last_reject,
                 refusals=dict(self.refusals),
+                riding=self.riding,
+                ridden_ms=self.ridden_ns / 1e6,
+                rides=self.rides,
             )
 
+    @property
+    def riding(self) -> bool:
+        """The bridge is following the verified plan alone: the stream has gone quiet."""
+        return self.stream is not None and self.stream.ride_since is not None
+
     # -- events that stop motion --------------------------------------------
-    def tick(self, now_ns: int) -> str:
-        """The watchdog, on the monotonic clock; returns the new fault, or "" when nothing changed."""
+    def tick(self, now_ns: int) -> Tick:
+        """The watchdog and the ride-through, on the monotonic clock: a fault to hold on, a reference to send, or QUIET."""
         with self.lock:
             lim, st = self.limits, self.stream
-            if self.mode == Mode.EXECUTING and now_ns - st.last_ns > lim.watchdog_ns:
-                return self._hold(Mode.HOLD, f"watchdog: no valid command for {(now_ns - st.last_ns) / 1e6:.1f} ms")
-            if self.mode == Mode.ARMED and now_ns - st.armed_ns > lim.first_command_ns:
-                return self._hold(Mode.HOLD, f"no command stream {lim.first_command_ns / 1e6:.0f} ms after the approval")
-            return ""
+            if self.mode == Mode.EXECUTING:
+                late = now_ns - st.last_ns
+                live = 1e9 / st.plan.rate_hz + lim.ride_margin_ns  # ns: a stream this late is still live
+                if late <= live:
+                    return QUIET
+                if lim.ride_through_ns > 0 and self.planner_alive:
+                    if late <= live + lim.ride_through_ns:
+                        return self._ride(st, now_ns)
+                    ridden = (now_ns - st.ride_since) / 1e6 if st.ride_since is not None else 0.0
+                    why = f"watchdog: no valid command for {late / 1e6:.1f} ms, after {ridden:.1f} ms ridden through"
+                    return Tick(fault=self._hold(Mode.HOLD, why))
+                if late > lim.watchdog_ns:
+                    return Tick(fault=self._hold(Mode.HOLD, f"watchdog: no valid command for {late / 1e6:.1f} ms"))
+            elif self.mode == Mode.ARMED and now_ns - st.armed_ns > lim.first_command_ns:
+                why = f"no command stream {lim.first_command_ns / 1e6:.0f} ms after the approval"
+                return Tick(fault=self._hold(Mode.HOLD, why))
+            return QUIET
+
+    def _ride(self, st: Stream, now_ns: int) -> Tick:
+        """The verified plan where the bridge's clock puts it, under the rules a command meets."""
+        lim, plan = self.limits, st.plan
+        began = st.ride_since is None
+        if began:
+            st.ride_since, self.rides = now_ns, self.rides + 1
+        self.ridden_ns = now_ns - st.ride_since
+        t = min(self._clock_t(st, now_ns), plan.duration)  # at the path's end it waits there for the final command
+        phase = plan.phase_at(t)
+        at = plan.at(phase)
+        fast = self._too_fast(at.q, now_ns, st)  # the plan's own pace, unless the bridge itself fell behind it
+        if fast:
+            return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {fast}"))
+        over = np.abs(at.tau) > lim.effort
+        tau = np.clip(at.tau, -lim.effort, lim.effort) if over.any() else at.tau
+        seen = self.predict(at.q, tau, at)
+        if not seen.zmp <= lim.safe_radius + ZMP_TOL:
+            return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {seen.words(lim.safe_radius)}"))
+        st.sent_q, st.sent_ns, st.sent_t = at.q, now_ns, t
+        self.phase, self.support = phase, at.support
+        return Tick(ride=Decision(True, q=at.q, tau=tau, t=t), began=began)
 
     def check_zmp(self, zmp_distance: float) -> str:
         """The measured ZMP's distance from the centre, in every mode; outside r_s is a latched fault."""
@@ -385,8 +505,15 @@ class Guard:
                 return ""
             return self._hold(Mode.FAULT, f"backend: {what}")
 
-    def planner_lost(self) -> str:
+    def planner_up(self) -> None:
+        """The planner's liveliness token is there: a quiet stream may be ridden through."""
         with self.lock:
+            self.planner_alive = True
+
+    def planner_lost(self) -> str:
+        """The planner's token went: no more ride-through, and a motion holds at once."""
+        with self.lock:
+            self.planner_alive = False
             if self.mode in MOVING:
                 return self._hold(Mode.HOLD, "planner liveliness lost during execution")
             return ""

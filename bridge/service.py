@@ -163,7 +163,7 @@ class Bridge:
             self._stats[self._n_stats] = (msg.seq, msg.stamp_ns, received, time.perf_counter_ns() - t0)
             self._n_stats += 1
         if not d.accepted:
-            self.log(f"rejected {d.reason}")
+            self.log(f"rejected [{d.rule}] {d.reason}")  # the rule by name: tests count refusals of their own seqs by it
             return
         if d.clamped and (before := self.clamp_said.take()) is not None:
             # once a second: a stream over a limit is clamped on every command, and a line each would flood the log
@@ -277,10 +277,14 @@ class Bridge:
 
     @_guarded
     def on_alive(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE and str(sample.key_expr) == self.keys.alive("planner"):
-            fault = self.guard.planner_lost()
-            if fault:
-                self._hold(fault)
+        if str(sample.key_expr) != self.keys.alive("planner"):
+            return
+        if sample.kind == zenoh.SampleKind.PUT:
+            self.guard.planner_up()
+            return
+        fault = self.guard.planner_lost()
+        if fault:
+            self._hold(fault)
 
     # -- state ---------------------------------------------------------------
     def status(self, text: str, refusal: bool = False) -> None:
@@ -363,7 +367,8 @@ class Bridge:
             self._loop(stop)
 
     def _loop(self, stop: threading.Event) -> None:
-        """State at state_hz and on every mode change; the guard's watchdog every tick. Nothing ends it but stop."""
+        """State at state_hz and on every mode change; the guard's watchdog and ride-through every tick.
+        Nothing ends it but stop."""
         period_ns = int(1e9 / self.cfg.state_hz)
         next_state = last = time.monotonic_ns()
         while not stop.is_set():
@@ -377,12 +382,22 @@ class Bridge:
                     self.events.clear()
                     self.publish_state()
                     next_state = now + period_ns
-                fault = self.guard.tick(time.monotonic_ns())
-                if fault:
-                    self._hold(fault)
+                self._tick()
             except Exception as exc:  # a bug of ours: logged, and the loop goes on holding the robot
                 self.log(f"loop: {type(exc).__name__}: {exc} | {traceback.format_exc(limit=2)}")
             time.sleep(TICK_NS / 1e9)
+
+    def _tick(self) -> None:
+        """The guard's watchdog and ride-through: a hold, or the ride's reference sent under the guard's lock
+        (as a command is), so no abort or fault can come between the decision and the robot."""
+        with self.guard.lock:
+            tick = self.guard.tick(time.monotonic_ns())
+            if tick.ride is not None:
+                self._robot("command", self.backend.command, tick.ride.q, tick.ride.tau, tick.ride.t)
+                if tick.began:
+                    self.events.set()  # say at once that the bridge rides: a short ride falls between two states
+        if tick.fault:
+            self._hold(tick.fault)
 
     def _closed(self) -> None:
         """After the session: the robot's interface, and the statistics asked for."""

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.physics import ACTIVE_FORCE, Balance, Checker, Controller
-from planner.planning import between, interpolate, segment_times, stream_phase
+from planner.planning import between, interpolate, phase_at, segment_times, stream_phase
 from planner.world import World
 from wire import schema
 
@@ -140,6 +140,15 @@ class VerifiedPlan:
     def phase_of(self, seq: int) -> float:
         """The phase of command seq: where the stream is seq / rate_hz s after its start, as the planner computes it."""
         return stream_phase(seq, self.rate_hz, self.durations)
+
+    @property
+    def duration(self) -> float:
+        """s, the stream's length: its last command is due then."""
+        return float(np.sum(self.durations))
+
+    def phase_at(self, t: float) -> float:
+        """The phase t s into the stream, the path's last point from its end on: where a ride-through is."""
+        return min(phase_at(t, self.durations), float(self.last))
 
     def support_at(self, phase: float) -> np.ndarray:
         """(k,) N: the plan's support at `phase`, linear between the path's points as the stream's.

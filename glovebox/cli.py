@@ -142,7 +142,7 @@ def _until_signal(run) -> int:
 
 
 def _rules(args) -> Rules:
-    return Rules(watchdog_ms=args.watchdog_ms, path_tolerance=args.path_tolerance)
+    return Rules(watchdog_ms=args.watchdog_ms, ride_through_ms=args.ride_through_ms, path_tolerance=args.path_tolerance)
 
 
 def _bridge(args) -> int:
@@ -269,7 +269,19 @@ def _realtime_args(p: argparse.ArgumentParser) -> None:
 def _bridge_args(p: argparse.ArgumentParser) -> None:
     c, r = BridgeConfig(), Rules()
     p.add_argument("--state-rate", type=float, default=c.state_hz, help="state publishing rate, Hz (default %(default)s)")
-    p.add_argument("--watchdog-ms", type=float, default=r.watchdog_ms, help="hold after this long without a valid command")
+    p.add_argument(
+        "--watchdog-ms",
+        type=float,
+        default=r.watchdog_ms,
+        help="hold after this long without a valid command, when not riding through (default %(default)s)",
+    )
+    p.add_argument(
+        "--ride-through-ms",
+        type=float,
+        default=r.ride_through_ms,
+        help="follow the verified plan alone for at most this long when the stream goes quiet, then hold; "
+        "0: hold on the watchdog (default %(default)s)",
+    )
     p.add_argument(
         "--path-tolerance", type=float, default=r.path_tolerance, help="rad a command may stray from the approved path"
     )

@@ -54,6 +54,10 @@ FLAGS = [
 #: product's 20 ms default; the watchdog itself is tested in test_safety and by SIGKILL/SIGSTOP.
 #: Benchmarks pass watchdog_ms=None: they run the product's default.
 TEST_WATCHDOG_MS = 250.0
+#: the ride-through in the same tests, for the same stalls: with the product's 100 ms a stall of 100-250 ms
+#: (one froze a CI run for ~250 ms) would hold a test that is not about it. Tests of the ride-through
+#: itself pass ride_through_ms=None: the product's default.
+TEST_RIDE_THROUGH_MS = 250.0
 
 
 def free_port() -> int:
@@ -150,6 +154,7 @@ class Stack:
         planner: bool = True,
         app_port: int | None = None,
         watchdog_ms: float | None = TEST_WATCHDOG_MS,
+        ride_through_ms: float | None = TEST_RIDE_THROUGH_MS,
         up: tuple[str, ...] | None = None,
         bridge_env: dict[str, str] | None = None,
         secure: bool = True,
@@ -184,6 +189,7 @@ class Stack:
         self.cmds = 0
         common = ["--prefix", self.prefix]
         watchdog = [] if watchdog_ms is None else ["--watchdog-ms", str(watchdog_ms)]
+        watchdog += [] if ride_through_ms is None else ["--ride-through-ms", str(ride_through_ms)]
         if up is not None:
             self.gui_port = free_port()
             args = ["up", *common, "--router", self.router, "--port", str(self.gui_port), *watchdog]
@@ -396,6 +402,7 @@ class Liar:
         self.owned.enter_context(self.session.declare_subscriber(self.keys.cmd, self._on_cmd))
         self.owned.enter_context(self.session.declare_subscriber(self.keys.plan, self._on_plan))
         self.forged = 0
+        self.seqs: list[int] = []  # the seq of every command it forged, as sent
 
     def _on_cmd(self, sample) -> None:
         payload = sample.payload.to_bytes()
@@ -431,6 +438,7 @@ class Liar:
         msg = msgspec.structs.replace(base, **change(base))
         self.put(self.keys.cmd, msg)
         self.forged += 1
+        self.seqs.append(msg.seq)
         return msg
 
     def close(self) -> None:

@@ -82,7 +82,17 @@ def up(args) -> int:
     base = [sys.executable, "-m", "glovebox.cli"]
     secure = _forward(args, ["insecure"])
     bridge = [*base, "bridge", "--scene", args.scene, "--prefix", args.prefix, "--listen", router, *secure]
-    bridge_flags = ["state_rate", "watchdog_ms", "path_tolerance", "backend", "bar_mass", "q_noise", "force_noise", "seed"]
+    bridge_flags = [
+        "state_rate",
+        "watchdog_ms",
+        "ride_through_ms",
+        "path_tolerance",
+        "backend",
+        "bar_mass",
+        "q_noise",
+        "force_noise",
+        "seed",
+    ]
     bridge_flags += ["fail_after", "stats", "viewer", "lockstep", "push", "push_at", "port_friction"]
     bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", router, *secure]

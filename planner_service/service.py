@@ -50,6 +50,8 @@ class Activity(enum.StrEnum):
 REACH_BUDGET_S = 2.0
 #: a goal waits this long for the bridge's first state before it is refused (s)
 STATE_WAIT_S = 2.0
+#: ms: a stall of the stream longer than this is logged (the shorter ones, jitter, only counted)
+STALL_SAID_MS = 5.0
 
 
 def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
@@ -337,10 +339,8 @@ class PlannerService:
         with self.solving:  # the solve in progress ends first (at most one: none starts while this thread lives)
             pass
         self.status(Activity.EXECUTING, f"streaming plan {msg.plan_id}: {ticks + 1} commands at {rate:.0f} Hz")
-        t0 = time.perf_counter()
-        for seq in range(ticks + 1):
-            if stop.is_set():
-                return
+        t0, seq, skipped = time.perf_counter(), 0, 0
+        while not stop.is_set():
             phase = stream_phase(seq, rate, durations)
             q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
             tau = self.controller(q, gamma)
@@ -354,10 +354,26 @@ class PlannerService:
                 final=seq == ticks,
             )
             self.cmd_pub.put(schema.encode(cmd))
+            if seq == ticks:
+                break
             wait = t0 + (seq + 1) * dt - time.perf_counter()
             if wait > 0:
                 stop.wait(wait)
-        self.status(Activity.IDLE, f"plan {msg.plan_id} streamed to its last waypoint")
+                seq += 1
+                continue
+            # late (this process or the machine stalled): on to the tick due now, not a burst of the
+            # missed ones, which would drive the robot through them faster than the plan's pace; the
+            # bridge rode through the gap on its own verified plan and takes the stream back there
+            due = min(int((time.perf_counter() - t0) * rate), ticks)
+            if due > seq + 1:
+                skipped += due - seq - 1
+                if (due - seq) * dt * 1e3 > STALL_SAID_MS:
+                    self.log(f"stream: {due - seq - 1} ticks skipped after a stall of {(due - seq) * dt * 1e3:.0f} ms")
+            seq = max(seq + 1, due)
+        if stop.is_set():
+            return
+        more = f" ({skipped} ticks skipped after stalls)" if skipped else ""
+        self.status(Activity.IDLE, f"plan {msg.plan_id} streamed to its last waypoint{more}")
 
     # -- the process -----------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:

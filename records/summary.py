@@ -265,6 +265,9 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         "peak_torque_joint_nm": float(np.abs(taus[:, peak_joint]).max()),
         # a backend that measures no base tilt (the quasi-static one: its base is fixed) gives 0
         "tilt_max_deg": float(np.degrees(max(abs(getattr(s, "tilt", 0.0)) for s in every))),
+        # the stream went quiet and the bridge followed the verified plan alone (states from before it say 0)
+        "ride_throughs": every[-1].rides - every[0].rides,
+        "ride_through_max_ms": float(max(s.ridden_ms for s in every)) if every[-1].rides > every[0].rides else 0.0,
         "planned_vs_measured": versus,
         "faults": [{"mode": r.message.mode, "fault": r.message.fault} for r in records if r.topic == "faults"],
         "aborts": [{"who": r.message.who, "reason": r.message.reason} for r in records if r.topic == "abort"],
@@ -291,6 +294,8 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         f"  peak support force {summary['peak_support_force_n']:.1f} N; peak ‖τ‖ {summary['peak_torque_norm_nm']:.1f} N·m "
         f"(worst joint {summary['peak_torque_joint']} {summary['peak_torque_joint_nm']:.1f} N·m)",
         f"  base tilt: at most {summary['tilt_max_deg']:.2f}°",
+        f"  ride-throughs: {summary['ride_throughs']}"
+        + (f" (longest {summary['ride_through_max_ms']:.0f} ms)" if summary["ride_throughs"] else ""),
         *(_versus_lines(plan, rows) if plan else ["  planned against measured: the approved plan is not in the recording"]),
         f"  faults: {'; '.join(f['fault'] for f in summary['faults']) or 'none'}",
         f"  aborts: {'; '.join(a['who'] + ': ' + a['reason'] for a in summary['aborts']) or 'none'}",

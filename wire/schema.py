@@ -284,6 +284,11 @@ class State(Message):
     #: rad, the angle between the base's z axis now and at the start (0 where the base cannot move);
     #: a default, so recordings from before it decode
     tilt: Angle = 0.0
+    #: the stream went quiet and the bridge follows the verified plan alone (bridge.safety's ride-through)
+    riding: bool = False
+    #: ms, the ride-through in progress, or the last one's length
+    ridden_ms: Annotated[float, msgspec.Meta(ge=0.0, le=1e7)] = 0.0
+    rides: Count = 0  # ride-throughs since start
 
 
 class ReachMap(Message):

@@ -13,7 +13,18 @@ _SEQ = itertools.count()
 
 
 def state(
-    mode="IDLE", gamma=None, plan_id="", bar=(0.0, 0.0, 0.0), tau=None, seq=None, q=None, k=K, phase=0.0, tilt=0.0
+    mode="IDLE",
+    gamma=None,
+    plan_id="",
+    bar=(0.0, 0.0, 0.0),
+    tau=None,
+    seq=None,
+    q=None,
+    k=K,
+    phase=0.0,
+    tilt=0.0,
+    riding=False,
+    ridden_ms=0.0,
 ) -> schema.State:
     """A bridge state of the paper's robot (N joints, K candidates), or of another robot: q (n,), k candidates."""
     z = schema.pack
@@ -24,6 +35,7 @@ def state(
         contact_forces=z(np.zeros((k, 3))), contact_points=z(np.zeros((k, 3))), gamma=z(np.zeros(k) if gamma is None else gamma),
         zmp=z([0.0, 0.1]), fzmp=z([0.0, 0.2]), zmp_distance=0.1, object=z(bar), hands=z(np.zeros((2, 3))), phase=phase,
         fault="", clamped=[], accepted=0, rejected=0, last_reject="", tilt=tilt,
+        riding=riding, ridden_ms=ridden_ms,
     )  # fmt: skip
 
 

@@ -191,6 +191,16 @@ def test_while_executing_the_planned_zmp_at_the_phase_is_drawn_beside_the_measur
     assert "base tilt 0.0°" in g.status.content
 
 
+def test_a_ride_through_is_said_while_it_lasts(gui):
+    g, sup, _ = gui
+    sup.on_state(_state("EXECUTING", plan_id="p1", phase=2.5, riding=True, ridden_ms=37.4))
+    g.refresh()
+    assert "## EXECUTING" in g.status.content and "**RIDING THROUGH** for 37 ms" in g.status.content
+    sup.on_state(_state("EXECUTING", plan_id="p1", phase=2.6, ridden_ms=52.0))  # the stream is back
+    g.refresh()
+    assert "RIDING THROUGH" not in g.status.content
+
+
 def test_a_busy_gui_port_is_an_error_not_a_move():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -215,12 +215,22 @@ def test_replayed_and_backward_commands_are_rejected():
     assert "replayed" in _cmd(g, 2, now=6 * MS).reason
 
 
-def test_jumps_are_rejected_even_within_the_path_tolerance():
+def test_a_flip_across_the_path_within_its_tolerance_is_refused_as_speed():
     g = _armed(max_step=0.03)
     side = np.r_[0.019, np.zeros(N - 1)]
     assert _cmd(g, 0, now=10 * MS, q=PATH[0] - side).accepted  # 0.019 rad off the path: within its tolerance
     d = _cmd(g, 1, now=11 * MS, q=interpolate(PATH, g.stream.plan.phase_of(1)) + side)  # the other side, 0.038 rad away
-    assert not d.accepted and "jumps" in d.reason
+    assert not d.accepted and "38.05 rad/s, beyond its limit" in d.reason and g.refusals["velocity"] == 1
+
+
+def test_a_command_that_lags_where_the_bridge_is_on_the_path_is_refused_as_a_jump():
+    g = _armed(max_step=0.03, watchdog_ms=1_000.0, ride_through_ms=0)
+    for seq in range(11):
+        assert _cmd(g, seq).accepted
+    # 690 ms on, seq 11 (the path at 11 ms, 0.0345 rad behind where the bridge's clock is on it) arrives fresh
+    d = _cmd(g, 11, now=700 * MS)
+    assert not d.accepted and "0.034 rad from where the bridge is on the path (limit 0.03)" in d.reason
+    assert g.refusals["jump"] == 1 and _cmd(g, 700).accepted
 
 
 def test_torque_is_clamped_and_reported():
@@ -233,14 +243,14 @@ def test_torque_is_clamped_and_reported():
 def test_watchdog_holds_on_the_monotonic_clock():
     g = _armed()
     assert _cmd(g, 0).accepted
-    assert g.tick(19 * MS) == "" and g.mode == Mode.EXECUTING
-    assert "watchdog" in g.tick(21 * MS) and g.mode == Mode.HOLD
+    assert g.tick(19 * MS).fault == "" and g.mode == Mode.EXECUTING
+    assert "watchdog" in g.tick(21 * MS).fault and g.mode == Mode.HOLD
     assert "no approved plan" in _cmd(g, 1, now=22 * MS).reason
 
 
 def test_an_approval_without_stream_times_out():
     g = _armed()
-    assert "no command stream" in g.tick(2_000 * MS) and g.mode == Mode.HOLD
+    assert "no command stream" in g.tick(2_000 * MS).fault and g.mode == Mode.HOLD
 
 
 def test_abort_latches_until_reset_and_reset_is_refused_while_moving():
@@ -281,3 +291,135 @@ def test_zmp_outside_the_circle_is_a_latched_fault_in_every_mode(distance, mode)
 def test_a_backend_fault_latches():
     g = _armed()
     assert "backend: measure raised" in g.backend_failed("measure raised OSError") and g.mode == Mode.FAULT
+
+
+# -- the ride-through -----------------------------------------------------------------
+
+
+def _streaming(until: int = 10, **rules) -> Guard:
+    """Armed, the planner's token seen, and the genuine stream accepted up to seq `until`, on time."""
+    g = _armed(**rules)
+    g.planner_up()
+    for seq in range(until + 1):
+        assert _cmd(g, seq).accepted, g.last_reject
+    return g
+
+
+def _reference(g: Guard, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """The verified plan t s into its stream: (q, τ)."""
+    plan = g.stream.plan
+    at = plan.at(plan.phase_at(t))
+    return at.q, at.tau
+
+
+def test_a_quiet_stream_is_ridden_through_on_the_verified_plan_then_held():
+    g = _streaming()
+    assert g.tick(15 * MS).ride is None and not g.riding  # 5 ms after seq 10: the period and the 4 ms margin
+    for now_ms in range(16, 116):
+        tick = g.tick(now_ms * MS)
+        assert tick.fault == "" and tick.ride is not None and g.riding and tick.began == (now_ms == 16)
+        q, tau = _reference(g, now_ms / 1e3)
+        np.testing.assert_allclose(tick.ride.q, q, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(tick.ride.tau, tau, rtol=0, atol=1e-12)
+        assert tick.ride.t == pytest.approx(now_ms / 1e3) and g.mode == Mode.EXECUTING
+    assert g.phase == pytest.approx(g.stream.plan.phase_at(0.115)) and g.snapshot()["ridden_ms"] == pytest.approx(99.0)
+    held = g.tick(116 * MS)  # 106 ms without a valid command: the period, the margin and 100 ms ridden
+    assert "watchdog: no valid command for 106.0 ms, after 100.0 ms ridden through" == held.fault and held.ride is None
+    assert g.mode == Mode.HOLD and g.rides == 1 and not g.riding
+
+
+def test_the_stream_takes_over_from_a_ride_without_a_jump_or_a_refusal():
+    g = _streaming()
+    for now_ms in range(16, 60):
+        assert g.tick(now_ms * MS).ride is not None
+    # the planner resumes at the tick due now (it skips the ones it missed), 0.3 ms late
+    d = _cmd(g, 60, now=60 * MS + 300_000)
+    assert d.accepted, d.reason
+    assert not g.riding and g.rides == 1 and g.snapshot()["ridden_ms"] == pytest.approx(44.3)
+    assert g.tick(61 * MS).ride is None and _cmd(g, 61).accepted and g.rejected == 0
+
+
+def test_the_stream_is_accepted_after_a_stall_the_jump_rule_used_to_lock_out():
+    """Before the ride-through, the jump was measured from the last accepted command: once the path had
+    moved max_step past it, no genuine command could be accepted again."""
+    g = _streaming(ride_through_ms=0, watchdog_ms=1_000.0)
+    stalled = _reference(g, 0.7)[0] - _reference(g, 0.010)[0]
+    assert np.abs(stalled).max() > g.limits.rules.max_step  # 690 ms of the path: 0.0345 rad, past the 0.03 rad step
+    assert _cmd(g, 700).accepted, g.last_reject
+    assert g.rejected == 0
+
+
+def test_a_command_from_behind_the_ride_is_refused_and_the_robot_is_not_taken_back():
+    g = _streaming()
+    for now_ms in range(16, 40):
+        g.tick(now_ms * MS)
+    d = _cmd(g, 20, now=40 * MS)  # delayed on the way, 19 ms behind where the ride has taken the robot
+    assert not d.accepted and "19.0 ms behind where the bridge's ride-through has taken the robot" in d.reason
+    assert g.refusals["behind"] == 1 and g.riding
+    assert _cmd(g, 38, now=40 * MS).accepted  # 1 ms behind: within the margin, and it takes over
+
+
+def test_no_ride_through_without_the_planners_token():
+    g = _streaming()
+    assert "liveliness" in g.planner_lost() and g.mode == Mode.HOLD  # its loss holds at once
+    g = _armed()  # the token never seen: only the watchdog
+    assert _cmd(g, 0).accepted
+    assert g.tick(19 * MS).ride is None and "watchdog: no valid command for 21.0 ms" == g.tick(21 * MS).fault
+
+
+def test_no_ride_through_when_it_is_switched_off():
+    g = _streaming(ride_through_ms=0)
+    assert g.tick(29 * MS).ride is None and "watchdog: no valid command for 21.0 ms" == g.tick(31 * MS).fault
+
+
+def test_an_abort_or_a_fault_during_a_ride_holds_at_once():
+    g = _streaming()
+    assert g.tick(20 * MS).ride is not None
+    assert "aborted by alice" in g.abort("alice", "") and g.mode == Mode.ABORTED
+    assert g.tick(21 * MS) == g.tick(22 * MS) and g.tick(21 * MS).ride is None and not g.riding
+    g = _streaming()
+    assert g.tick(20 * MS).ride is not None
+    assert "outside the safe circle" in g.check_zmp(0.2) and g.tick(21 * MS).ride is None and g.mode == Mode.FAULT
+
+
+def test_a_ride_through_the_prediction_puts_outside_the_circle_holds():
+    g = _streaming()
+    ZMP["m"] = 0.1501
+    try:
+        tick = g.tick(20 * MS)
+    finally:
+        ZMP["m"] = 0.0
+    assert tick.ride is None and "ride-through at phase" in tick.fault and "outside the safe circle" in tick.fault
+    assert g.mode == Mode.HOLD
+
+
+@pytest.mark.parametrize("off, rides", [(0.019, True), (0.04, False)])
+def test_a_ride_that_would_snap_the_robot_back_to_the_path_too_fast_holds(off, rides):
+    g = _armed(path_tolerance=0.05, max_step=0.05)
+    g.planner_up()
+    assert _cmd(g, 0).accepted
+    # 9 ms later, off the path by `off` (within the tolerance, and within 5 rad/s of seq 0)
+    assert _cmd(g, 9, q=interpolate(PATH, g.stream.plan.phase_of(9)) + np.r_[off, np.zeros(N - 1)]).accepted
+    tick = g.tick(
+        15 * MS
+    )  # back on the path in 6 ms: 3.1 rad/s from 0.019 rad, 6.6 rad/s from 0.04 (the path moves 0.0003 rad meanwhile)
+    if rides:
+        assert tick.ride is not None and tick.fault == "", tick.fault
+    else:
+        assert tick.ride is None and "ride-through at phase" in tick.fault and "j0 at 6.62 rad/s, beyond its limit" in tick.fault
+        assert g.mode == Mode.HOLD
+
+
+def test_a_ride_waits_at_the_paths_end_for_the_final_command():
+    g = _armed()
+    g.planner_up()
+    plan = g.stream.plan
+    last = stream_length(RATE, plan.durations)
+    for seq in range(last - 20):
+        assert _cmd(g, seq).accepted
+    for now_ms in range(last - 14, last + 60):
+        tick = g.tick(now_ms * MS)
+        assert tick.ride is not None and tick.ride.t <= plan.duration
+    np.testing.assert_array_equal(tick.ride.q, PATH[-1])
+    d = _cmd(g, last, now=(last + 60) * MS, final=True)
+    assert d.accepted and d.final and g.mode == Mode.IDLE and g.stream is None

@@ -171,6 +171,8 @@ def test_report_sets_the_motion_against_the_approved_plan(recorded, tmp_path, mo
     assert versus["zmp_error_m"]["rms"] <= versus["zmp_error_m"]["max"]
     assert "planned against measured at each waypoint reached" in text and "max / RMS over the waypoints: ZMP" in text
     assert "base tilt: at most 0.00°" in text  # the quasi-static backend's base does not tilt
+    rides = json.loads((tmp_path / "summary.json").read_text())["ride_throughs"]
+    assert rides >= 0 and f"ride-throughs: {rides}" in text  # 0 unless this machine stalled the stream
     without_plan = [r for r in recording.read(path) if r.topic != "plan"]  # a recorder started after the preview
     monkeypatch.setattr(recording, "read", lambda _: iter(without_plan))
     assert "the approved plan is not in the recording" in report(path, tmp_path)

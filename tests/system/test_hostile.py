@@ -12,14 +12,17 @@ liar). tests/system/test_bus.py tests the ACL.
 """
 
 import os
+import re
 import signal
 import time
+from collections import Counter
 
 import msgspec
 import numpy as np
 import pytest
 
 from glovebox.harness import Liar, Stack, wait_for
+from planner.planning import interpolate
 from wire import schema
 
 FAR, NEAR = [0.0, 1.02], [0.0, 0.62]  # the paper path's end, and its start
@@ -82,9 +85,14 @@ def _run(stack: Stack, plan: schema.Plan, during=None, lie_from: float = LOADED)
     end = stack.wait_done(20)
     assert end.mode == "IDLE", (end.mode, end.fault)
     np.testing.assert_allclose(schema.unpack(end.q, 8), schema.unpack(plan.waypoints[-1].q, 8), atol=1e-12)
-    # the VM stalls a process for 30-95 ms now and then: a genuine command delayed past 50 ms
-    # is rightly refused as stale; nothing genuine is refused by any other rule
+    # the VM stalls a process for 30-95 ms now and then: the bridge rides through, and a genuine command
+    # delayed past 50 ms is rightly refused as stale, or behind where the ride took the robot; nothing
+    # genuine is refused by any other rule
     return end, _delta(end, before)
+
+
+#: the rules that refuse a genuine command in a stall of this machine (see _run)
+STALLED = {"stale", "behind"}
 
 
 def _refused(end: schema.State, before: schema.State, rule: str) -> int:
@@ -110,15 +118,32 @@ def _lie_until_refused(stack: Stack, liar: Liar, change, rule: str) -> int:
     return MAX_LIES
 
 
+#: a refusal line of the bridge's log: the rule, and the command's seq
+REFUSAL = re.compile(r"bridge: rejected \[([\w-]+)\] cmd seq (\d+):")
+
+
+def _lies_refused(stack: Stack, liar: Liar, since: int) -> dict[str, int]:
+    """The liar's own commands the bridge refused, by rule: its log's refusals, from `since` (a length of
+    the log), of the seqs the liar forged, as many lines of each seq as lies it sent with it (a genuine
+    command of that seq comes after the lie it was forged from, and may be refused too: as stale, in a stall)."""
+    left, refused = Counter(liar.seqs), Counter()
+    for rule, seq in REFUSAL.findall(stack.log("bridge")[since:]):
+        if left[int(seq)] > 0:
+            left[int(seq)] -= 1
+            refused[rule] += 1
+    return dict(refused)
+
+
 def _stream_lies(refused: dict[str, int], rule: str, sent: int, backstop: str = "") -> None:
-    """Every lie refused, by `rule`, as a replay (see _lie_until_refused) or by `backstop`, and BY_RULE by `rule`."""
+    """Every lie refused, by `rule`, as a replay (see _lie_until_refused) or by `backstop`, and BY_RULE by `rule`;
+    `refused` counts the liar's own seqs (_lies_refused), not every refusal."""
     allowed = {rule, "seq", backstop} - {""}
     assert sum(refused.values()) == sent and set(refused) <= allowed and refused.get(rule, 0) >= BY_RULE, (refused, sent)
 
 
 def _delta(end: schema.State, before: schema.State) -> dict[str, int]:
-    """What was refused between two states, by rule, but as stale (see _run)."""
-    return {r: _refused(end, before, r) for r in end.refusals if r != "stale" and _refused(end, before, r)}
+    """What was refused between two states, by rule, but as stale or behind (see _run)."""
+    return {r: _refused(end, before, r) for r in end.refusals if r not in STALLED and _refused(end, before, r)}
 
 
 def test_another_plan_under_the_same_id_is_refused_and_the_genuine_one_executes(stack, liar):
@@ -173,11 +198,11 @@ def test_forged_torques_are_refused_and_the_genuine_stream_goes_on(stack, liar, 
         tau = schema.unpack(c.tau_ff, 8)
         return {"tau_ff": schema.pack({"2x": 2 * tau, "5x": 5 * tau, "sign-effort": np.sign(tau) * robot.effort_limit}[lie])}
 
-    sent = []
-    end, refused = _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, lie_in, "tau")))
+    sent, since = [], len(stack.log("bridge"))
+    _run(stack, plan, lambda: sent.append(_lie_until_refused(stack, liar, lie_in, "tau")))
     # where the plan's torque is under ~1 N·m a joint (the planar arms' joints turn about the vertical,
     # so gravity loads none), 2x is within the tolerance (10% + 1 N·m) and only the physics refuses it
-    _stream_lies(refused, "tau", sent[0], backstop="zmp")
+    _stream_lies(_lies_refused(stack, liar, since), "tau", sent[0], backstop="zmp")
 
 
 SHOULDER = np.r_[1.0, np.zeros(7)]  # left_shoulder, 5.89 rad/s at most (the URDF's)
@@ -211,13 +236,48 @@ def test_forged_motion_is_refused_and_the_genuine_stream_goes_on(stack, liar, li
     plan = _outbound(stack) if torque else _goal(stack)
     change, rule, backstop = MOTION_LIES[lie]
 
-    sent = []
+    sent, since = [], len(stack.log("bridge"))
 
     def lying() -> None:
         sent.append(_lie_until_refused(stack, liar, change, rule))
 
-    end, refused = _run(stack, plan, lying, PRESSED if torque else LOADED)
-    _stream_lies(refused, rule, sent[0], backstop)
+    _run(stack, plan, lying, PRESSED if torque else LOADED)
+    _stream_lies(_lies_refused(stack, liar, since), rule, sent[0], backstop)
+
+
+def test_lies_while_the_planner_is_stalled_get_a_ride_on_the_verified_plan_then_a_hold(stack, liar):
+    """A liar that speaks while the genuine stream is silent moves nothing: the bridge rides through on
+    its own verified plan, refuses every lie, and holds when the ride-through ends."""
+    plan = _goal(stack)
+    assert stack.approve(plan.plan_id).accepted
+    stack.wait_mode("EXECUTING")
+    wait_for(lambda: stack.state.phase >= LOADED, 10, f"the stream past phase {LOADED}")
+    since, first, lies = len(stack.log("bridge")), len(stack.states), len(liar.seqs)
+    stack.kill("planner", signal.SIGSTOP)
+    try:
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline and stack.state.mode == "EXECUTING":
+            for lie in ("1 rad in 5 ms", "phase jump"):
+                liar.command(MOTION_LIES[lie][0])
+            time.sleep(0.02)
+        held = stack.wait_mode("HOLD", timeout=2)
+    finally:
+        stack.procs["planner"].send_signal(signal.SIGCONT)
+    try:
+        assert "ridden through" in held.fault, held.fault
+        ridden = [s for s in stack.states[first:] if s.riding]
+        assert len(ridden) >= 10, len(ridden)
+        # the robot exactly where the verified plan is at the bridge's phase, at every state of the ride
+        path = np.array([schema.unpack(plan.start_q, 8), *(schema.unpack(w.q, 8) for w in plan.waypoints)])
+        for s in ridden:
+            np.testing.assert_allclose(schema.unpack(s.q, 8), interpolate(path, s.phase), rtol=0, atol=1e-12)
+        # every lie refused: on the ride, by the rules of motion; the last may come after the hold
+        refused = _lies_refused(stack, liar, since)
+        allowed = {"path", "phase", "behind", "not-approved"}
+        assert sum(refused.values()) == len(liar.seqs) - lies > 20 and set(refused) <= allowed, refused
+    finally:  # the module's stack, for the next test
+        stack.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="test"))
+        stack.wait_mode("IDLE")
 
 
 def test_malformed_commands_in_the_stream_are_refused_and_it_goes_on(stack, liar):
@@ -348,7 +408,9 @@ def test_a_step_of_the_bridges_clock_neither_silences_nor_trips_the_watchdog(tmp
     from tests.system.stepclock import StepClock
 
     clock = StepClock(tmp_path)
-    s = Stack(tmp_path, secure=False, segment_time=0.5, watchdog_ms=None, bridge_env=clock.env)  # the product's 20 ms
+    s = Stack(
+        tmp_path, secure=False, segment_time=0.5, watchdog_ms=None, ride_through_ms=0, bridge_env=clock.env
+    )  # the 20 ms watchdog, no ride
     arrivals: list[int] = []
     sub = s.session.declare_subscriber(s.keys.cmd, lambda _: arrivals.append(time.monotonic_ns()))
     try:

@@ -159,14 +159,15 @@ def test_bad_commands_are_rejected_and_nothing_moves(tmp_path, world):
         stack.close()
 
 
-def test_a_hung_planner_is_caught_by_the_20_ms_watchdog(tmp_path):
+def test_without_the_ride_through_a_hung_planner_is_caught_by_the_20_ms_watchdog(tmp_path):
     # SIGSTOP keeps the planner's liveliness token alive for a lease: only the watchdog sees it
-    stack = Stack(tmp_path, watchdog_ms=None)  # the product's default, 20 ms
+    # (with the ride-through, the product's default, tests/system/test_ride_through.py)
+    stack = Stack(tmp_path, watchdog_ms=None, ride_through_ms=0)  # the product's watchdog, 20 ms
     try:
         _execute(stack)
         stack.kill("planner", signal.SIGSTOP)
         held = stack.wait_mode("HOLD", timeout=1)
-        assert "watchdog: no valid command for" in held.fault
+        assert "watchdog: no valid command for" in held.fault and "ridden" not in held.fault
     finally:
         stack.procs["planner"].send_signal(signal.SIGCONT)
         stack.close()
