@@ -20,9 +20,9 @@ itself (bridge.verify) and to its own monotonic clock:
   future", and the watchdog holds);
 - q_des stays on the path at its phase and within the joint limits; no farther than max_step from
   where the bridge is on the path (the last accepted command's time, run on by the bridge's clock:
-  a stream that resumes on the path is accepted after a stall, one that lags or leaps is not); and
-  no faster than the URDF's joint velocities from what the robot was last sent (a command, or
-  the ride-through's reference);
+  a stream that resumes on the path is accepted after a stall, one that lags or leaps is not,
+  "jump"); and no farther than max_step ("step") and no faster than the URDF's joint velocities
+  from what the robot was last sent (a command, or the ride-through's reference);
 - tau_ff is the verified torque (the equilibrium of the plan) at its phase, within tau_relative + tau_absolute;
 - what q_des and tau_ff (clamped to the efforts) would do keeps the ZMP inside r_s, by the
   bridge's model (bridge.verify.Predictor): the tolerances above are filters, not physics.
@@ -35,18 +35,21 @@ A stream that goes quiet is ridden through (`Guard.tick`), as IHMC's controller 
 streamed input forward for its `stream_integration_duration`: once no valid command has come
 for a period plus ride_margin_ms, and while the planner's liveliness token is there, the
 bridge sends the robot its own verified reference (q and τ of the plan, at the phase its clock
-gives from the last accepted command) under the same jump, velocity and ZMP rules, for at most
-ride_through_ms, then holds. A command that comes back takes over; one from more than
-ride_margin_ms behind where the ride has taken the robot is refused ("behind"), so none takes
-it back along the path. Without a ride (none configured, no token, not yet streaming) the
-watchdog holds after watchdog_ms, as before. Nothing else waits for the ride: an abort, a
-fault and the loss of the planner's token hold at once, and the measured ZMP is checked in
-every mode.
+gives from the last accepted command) under the step, velocity and ZMP rules a command meets,
+for at most ride_through_ms, then holds. What it rides comes out of a budget of ride_through_ms
+that the live stream earns back at ride_refill (a tenth): a sender that lands one valid command
+per ride cannot keep the bridge riding. A command that comes back takes over; one more than a
+period and ride_margin_ms behind where the ride has taken the robot is refused ("behind"), so
+none takes it back along the path. Without a ride (none configured, or no token) the watchdog
+holds after watchdog_ms, as before (and before the first command, first_command_ms). Nothing
+else waits for the ride: an abort, a fault and the loss of the planner's token hold at once,
+and the measured ZMP is checked in every mode.
 """
 
 from __future__ import annotations
 
 import collections
+import functools
 import math
 import threading
 import time
@@ -55,6 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge.errors import BridgeError
 from bridge.verify import ZMP_TOL, Prediction, Predictor, Reference, VerifiedPlan
 from planner.planning import interpolate
 from planner.world import World
@@ -66,7 +70,9 @@ class Rules:
     """The bridge's tunable rules. These defaults are the product's: the CLI's flags read them here."""
 
     path_tolerance: float = 0.02  # rad, |q_des − the approved path at its phase|∞
-    max_step: float = 0.02  # rad, |q_des − previous q_des|∞ between two commands
+    #: rad, |q − what the robot was last sent|∞ for a command or a ride's reference, and |q_des − where
+    #: the bridge is on the path|∞ for a command
+    max_step: float = 0.02
     start_tolerance: float = 0.02  # rad, |plan start − measured q|∞ to approve
     #: N, a plan's starting support against the measured one, to approve: 10% of it plus this
     #: (the sensor's noise, 0.5 N in the simulator's test of it, four times over)
@@ -82,6 +88,9 @@ class Rules:
     #: ms past the stream's period before the ride-through starts: 4x the 1 kHz stream's jitter p99
     #: here (0.76-1.05 ms, benchmarks.runtime), so jitter alone does not start one
     ride_margin_ms: float = 4.0
+    #: ms of ride-through one ms of live stream earns back, up to ride_through_ms: so a sender that lands
+    #: one valid command every ride-through cannot keep the bridge riding; one stall a second is ridden
+    ride_refill: float = 0.1
     max_age_ms: float = 50.0  # a command this much older (or newer) than the freshest of its stream is refused
     first_command_ms: float = 1000.0  # ARMED with no stream for this long → HOLD
     #: tau_ff may differ from the verified torque by this share of it plus tau_absolute (N·m), per
@@ -92,6 +101,25 @@ class Rules:
     #: seq may jump by this many, plus two per stream period since the last accepted command: a lost
     #: tick is a jump of 2, and one forged seq locks the stream out for no more than this many periods
     seq_slack: int = 4
+
+    def __post_init__(self):
+        for name in ("path_tolerance", "max_step", "watchdog_ms", "max_age_ms", "first_command_ms"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise BridgeError(f"the bridge's {name} must be a finite number > 0, not {value}")
+        for name, cap in (
+            ("ride_through_ms", RIDE_THROUGH_MAX_MS),
+            ("ride_margin_ms", RIDE_THROUGH_MAX_MS),
+            ("ride_refill", 1.0),
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0 <= value <= cap):
+                raise BridgeError(f"the bridge's {name} must be in [0, {cap:g}], not {value}")
+
+
+#: ms: the longest ride-through the bridge allows to be configured. A second of the plan without a
+#: live sender is longer than a supervisor's reaction: past it, hold and let a person decide
+RIDE_THROUGH_MAX_MS = 1000.0
 
 
 @dataclass(frozen=True)
@@ -118,23 +146,23 @@ class Limits:
             rules=rules,
         )
 
-    @property
+    @functools.cached_property
     def watchdog_ns(self) -> int:
         return int(self.rules.watchdog_ms * 1e6)
 
-    @property
+    @functools.cached_property
     def max_age_ns(self) -> int:
         return int(self.rules.max_age_ms * 1e6)
 
-    @property
+    @functools.cached_property
     def first_command_ns(self) -> int:
         return int(self.rules.first_command_ms * 1e6)
 
-    @property
+    @functools.cached_property
     def ride_through_ns(self) -> int:
         return int(self.rules.ride_through_ms * 1e6)
 
-    @property
+    @functools.cached_property
     def ride_margin_ns(self) -> int:
         return int(self.rules.ride_margin_ms * 1e6)
 
@@ -181,6 +209,7 @@ class Stream:
     sent_ns: int = 0  # when it was sent
     sent_t: float = 0.0  # s, its stream time
     ride_since: int | None = None  # when the ride-through in progress began; None while the stream is live
+    ride_budget_ns: int = 0  # what is left to ride: used by rides, earned back by the live stream (Rules.ride_refill)
 
 
 #: plan ids remembered, to refuse other content under an id already seen
@@ -293,7 +322,13 @@ class Guard:
                 return False, self.refuse("approve-start", reason)
             _, _, received_ns, stamp_ns = self.latest
             self.stream = Stream(
-                plan, armed_ns=now_ns, offset_ns=received_ns - stamp_ns, last_ns=now_ns, sent_q=plan.path[0], sent_ns=now_ns
+                plan,
+                armed_ns=now_ns,
+                offset_ns=received_ns - stamp_ns,
+                last_ns=now_ns,
+                sent_q=plan.path[0],
+                sent_ns=now_ns,
+                ride_budget_ns=self.limits.ride_through_ns,
             )
             self.mode, self.fault, self.plan_id, self.phase = Mode.ARMED, "", plan.plan_id, 0.0
             self.support = plan.support_at(0.0)
@@ -306,16 +341,24 @@ class Guard:
         self.last_reject = reason
         return Decision(False, reason, rule=rule)
 
-    def _too_fast(self, q: np.ndarray, now_ns: int, st: Stream) -> str:
-        """Why going from what the robot was last sent to q now breaks a joint's velocity limit; "" when it does not.
-        One rule for the stream's commands and the ride's references."""
+    def _moves(self, q: np.ndarray, now_ns: int, st: Stream) -> tuple[str, str]:
+        """(rule, why) when going from what the robot was last sent to q now is a step over max_step or
+        faster than a joint's velocity limit; ("", "") when it is neither. One rule for the stream's
+        commands and the ride's references: no single step the robot is sent is larger, whatever the gap."""
         lim = self.limits
+        step = np.abs(q - st.sent_q)
+        if step.max() > lim.rules.max_step:
+            j = int(np.argmax(step))
+            return (
+                "step",
+                f"{self.joint_names[j]} steps {step[j]:.3f} rad from where the robot was sent (limit {lim.rules.max_step})",
+            )
         dt = max((now_ns - st.sent_ns) / 1e9, 1.0 / st.plan.rate_hz)
-        speed = np.abs(q - st.sent_q) / dt
+        speed = step / dt
         if (speed > lim.velocity).any():
             j = int(np.argmax(speed / lim.velocity))
-            return f"{self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s"
-        return ""
+            return "velocity", f"{self.joint_names[j]} at {speed[j]:.2f} rad/s, beyond its limit {lim.velocity[j]} rad/s"
+        return "", ""
 
     @staticmethod
     def _clock_t(st: Stream, now_ns: int) -> float:
@@ -352,7 +395,7 @@ class Guard:
             if age < -lim.max_age_ns:
                 return self._reject("stale", f"cmd seq {seq}: stamped {-age / 1e6:.1f} ms in the future of its stream")
             behind = st.sent_t - stream_ns / 1e9
-            if behind > lim.ride_margin_ns / 1e9:  # it would take the robot back along the path
+            if behind > 1.0 / plan.rate_hz + lim.ride_margin_ns / 1e9:  # it would take the robot back along the path
                 why = f"cmd seq {seq}: {behind * 1e3:.1f} ms behind where the bridge's ride-through has taken the robot"
                 return self._reject("behind", why)
             q_des, tau_ff = np.asarray(q_des, dtype=float), np.asarray(tau_ff, dtype=float)
@@ -372,7 +415,8 @@ class Guard:
                 )
             at = plan.at(phase)  # its path point too: the stray below and the prediction's reading are of it
             stray = np.abs(q_des - at.q)
-            if stray.max() > rules.path_tolerance:
+            off_path = stray.max()
+            if off_path > rules.path_tolerance:
                 j = int(np.argmax(stray))
                 return self._reject(
                     "path",
@@ -380,17 +424,23 @@ class Guard:
                     f"(tolerance {rules.path_tolerance})",
                 )
             # the jump: from where the bridge is on the path (the first command: from the plan's start), so a
-            # stream that resumes after a stall or a ride-through is accepted, and one that lags or leaps is not
-            here = st.sent_q if first else interpolate(plan.path, plan.phase_at(self._clock_t(st, now_ns)))
-            step = np.abs(q_des - here)
+            # stream that resumes after a stall or a ride-through is accepted, and one that lags or leaps is not.
+            # The path moves at most peak_velocity from the command's phase to the bridge's: within that
+            # bound the rule holds without interpolating the path again (10 µs a command)
+            lag = 0.0 if first else abs(self._clock_t(st, now_ns) - stream_ns / 1e9)
+            if first or off_path + plan.peak_velocity * lag > rules.max_step:
+                here = st.sent_q if first else interpolate(plan.path, plan.phase_at(self._clock_t(st, now_ns)))
+                step = np.abs(q_des - here)
+            else:
+                step = stray
             if step.max() > rules.max_step:
                 j = int(np.argmax(step))
                 name, limit = self.joint_names[j], rules.max_step
                 why = f"cmd seq {seq}: {name} is {step[j]:.3f} rad from where the bridge is on the path (limit {limit})"
                 return self._reject("jump", why)
-            fast = self._too_fast(q_des, now_ns, st)
-            if fast:
-                return self._reject("velocity", f"cmd seq {seq}: {fast}")
+            rule, why = self._moves(q_des, now_ns, st)
+            if rule:
+                return self._reject(rule, f"cmd seq {seq}: {why}")
             ref = at.tau
             off = np.abs(tau_ff - ref) - (rules.tau_relative * np.abs(ref) + rules.tau_absolute)
             if (off > 0).any():
@@ -408,10 +458,15 @@ class Guard:
             self.clamped = [self.joint_names[j] for j in np.flatnonzero(over)] if over.any() else []
             st.offset_ns = min(st.offset_ns, offset)
             st.start_ns = start_ns  # the first command's: a stream that runs fast drifts ahead of it, and is refused
+            if st.ride_since is not None:  # the stream is back: it takes over from the ride's last reference
+                # now is the receipt, taken before the lock: the ride may have begun after it
+                self.ridden_ns, st.ride_since = max(now_ns - st.ride_since, 0), None
+                st.ride_budget_ns = max(st.ride_budget_ns - self.ridden_ns, 0)
+            elif not first:
+                earned = int(max(now_ns - st.last_ns, 0) * rules.ride_refill)
+                st.ride_budget_ns = min(st.ride_budget_ns + earned, lim.ride_through_ns)
             st.last_seq, st.last_phase, st.last_t, st.last_ns = seq, phase, stream_ns / 1e9, now_ns
             st.sent_q, st.sent_ns, st.sent_t = q_des, now_ns, stream_ns / 1e9
-            if st.ride_since is not None:  # the stream is back: it takes over from the ride's last reference
-                self.ridden_ns, st.ride_since = now_ns - st.ride_since, None
             self.phase, self.support = phase, at.support
             self.accepted += 1
             self.mode = Mode.EXECUTING
@@ -454,10 +509,13 @@ class Guard:
                 if late <= live:
                     return QUIET
                 if lim.ride_through_ns > 0 and self.planner_alive:
-                    if late <= live + lim.ride_through_ns:
+                    ridden = 0 if st.ride_since is None else now_ns - st.ride_since
+                    if late <= live + lim.ride_through_ns and ridden <= st.ride_budget_ns:
                         return self._ride(st, now_ns)
-                    ridden = (now_ns - st.ride_since) / 1e6 if st.ride_since is not None else 0.0
-                    why = f"watchdog: no valid command for {late / 1e6:.1f} ms, after {ridden:.1f} ms ridden through"
+                    spent = (
+                        "" if ridden <= st.ride_budget_ns else f", all the ride-through left ({st.ride_budget_ns / 1e6:.1f} ms)"
+                    )
+                    why = f"watchdog: no valid command for {late / 1e6:.1f} ms, after {ridden / 1e6:.1f} ms ridden through{spent}"
                     return Tick(fault=self._hold(Mode.HOLD, why))
                 if late > lim.watchdog_ns:
                     return Tick(fault=self._hold(Mode.HOLD, f"watchdog: no valid command for {late / 1e6:.1f} ms"))
@@ -476,9 +534,9 @@ class Guard:
         t = min(self._clock_t(st, now_ns), plan.duration)  # at the path's end it waits there for the final command
         phase = plan.phase_at(t)
         at = plan.at(phase)
-        fast = self._too_fast(at.q, now_ns, st)  # the plan's own pace, unless the bridge itself fell behind it
-        if fast:
-            return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {fast}"))
+        rule, why = self._moves(at.q, now_ns, st)  # a step: this loop itself was late, by more than the robot may move at once
+        if rule:
+            return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {why}"))
         over = np.abs(at.tau) > lim.effort
         tau = np.clip(at.tau, -lim.effort, lim.effort) if over.any() else at.tau
         seen = self.predict(at.q, tau, at)

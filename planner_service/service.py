@@ -359,11 +359,10 @@ class PlannerService:
             wait = t0 + (seq + 1) * dt - time.perf_counter()
             if wait > 0:
                 stop.wait(wait)
-                seq += 1
-                continue
-            # late (this process or the machine stalled): on to the tick due now, not a burst of the
-            # missed ones, which would drive the robot through them faster than the plan's pace; the
-            # bridge rode through the gap on its own verified plan and takes the stream back there
+            # on to the tick due now: after a stall (of this process, or the machine, in the wait or
+            # out of it) the missed ticks are skipped, not sent in a burst, which would drive the robot
+            # through them faster than the plan's pace; the bridge rode through the gap on its own
+            # verified plan and takes the stream back there
             due = min(int((time.perf_counter() - t0) * rate), ticks)
             if due > seq + 1:
                 skipped += due - seq - 1

@@ -171,6 +171,21 @@ def deviations(plan: schema.Plan, samples: list[schema.State], centre: np.ndarra
     return rows
 
 
+def _rides(states: list[schema.State]) -> int:
+    """The ride-throughs begun in these states; a bridge restarted mid-recording counts from 0 again."""
+    begun = 0
+    for a, b in zip(states, states[1:]):
+        begun += b.rides - a.rides if b.rides >= a.rides else b.rides
+    return begun
+
+
+def _longest_ride(states: list[schema.State]) -> float:
+    """ms, the longest ride-through in these states: a state says a ride's length while it lasts and
+    the first after it says the whole (a ride from before the recording is not counted)."""
+    seen = [b.ridden_ms for a, b in zip(states, states[1:]) if a.riding or b.riding]
+    return float(max(seen, default=0.0))
+
+
 def _versus_lines(plan: schema.Plan, rows: list[Deviation]) -> list[str]:
     """The text table of `deviations`."""
     if not rows:
@@ -266,8 +281,8 @@ def report(path: Path, out: Path, scene_name: str | None = None) -> str:
         # a backend that measures no base tilt (the quasi-static one: its base is fixed) gives 0
         "tilt_max_deg": float(np.degrees(max(abs(getattr(s, "tilt", 0.0)) for s in every))),
         # the stream went quiet and the bridge followed the verified plan alone (states from before it say 0)
-        "ride_throughs": every[-1].rides - every[0].rides,
-        "ride_through_max_ms": float(max(s.ridden_ms for s in every)) if every[-1].rides > every[0].rides else 0.0,
+        "ride_throughs": _rides(every),
+        "ride_through_max_ms": _longest_ride(every),
         "planned_vs_measured": versus,
         "faults": [{"mode": r.message.mode, "fault": r.message.fault} for r in records if r.topic == "faults"],
         "aborts": [{"who": r.message.who, "reason": r.message.reason} for r in records if r.topic == "abort"],

@@ -184,8 +184,10 @@ class EngineRobot:
             if not self.streaming or self.stream_t is None or t is None:
                 self.streaming, self.stream_t, self.stream_t0 = True, t or 0.0, self.d.time - (t or 0.0)
                 return
+            # a command a little behind the last (the stream taking over from the bridge's ride-through)
+            # steps nothing: the engine's time only runs forward
             steps = int(round((t - self.stream_t) / self.m.opt.timestep))
-            self.stream_t = t
+            self.stream_t = max(self.stream_t, t)
             for _ in range(max(steps, 0)):
                 self._step()
             self.latest = self._snapshot()

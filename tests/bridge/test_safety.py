@@ -8,7 +8,8 @@ of 3 N·m on every joint.
 import numpy as np
 import pytest
 
-from bridge.safety import Guard, Limits, Rules
+from bridge.errors import BridgeError
+from bridge.safety import QUIET, Guard, Limits, Rules
 from bridge.verify import Prediction, VerifiedPlan
 from planner.planning import interpolate, segment_times, stream_length
 from wire.schema import Mode
@@ -215,11 +216,23 @@ def test_replayed_and_backward_commands_are_rejected():
     assert "replayed" in _cmd(g, 2, now=6 * MS).reason
 
 
-def test_a_flip_across_the_path_within_its_tolerance_is_refused_as_speed():
+@pytest.mark.parametrize("gap_ms", [1, 9])
+def test_a_flip_across_the_path_within_its_tolerance_is_refused(gap_ms):
     g = _armed(max_step=0.03)
     side = np.r_[0.019, np.zeros(N - 1)]
     assert _cmd(g, 0, now=10 * MS, q=PATH[0] - side).accepted  # 0.019 rad off the path: within its tolerance
-    d = _cmd(g, 1, now=11 * MS, q=interpolate(PATH, g.stream.plan.phase_of(1)) + side)  # the other side, 0.038 rad away
+    # the other side, 0.038 rad away: 1 ms later (38 rad/s), or 9 ms later (4.2 rad/s, within the 5 rad/s)
+    q = interpolate(PATH, g.stream.plan.phase_of(gap_ms)) + side
+    d = _cmd(g, gap_ms, now=(10 + gap_ms) * MS, q=q)
+    assert not d.accepted and "j0 steps 0.038 rad from where the robot was sent (limit 0.03)" in d.reason
+    assert g.refusals["step"] == 1
+
+
+def test_a_step_within_the_step_limit_but_too_fast_is_refused_as_speed():
+    g = _armed(max_step=0.05)
+    side = np.r_[0.019, np.zeros(N - 1)]
+    assert _cmd(g, 0, now=10 * MS, q=PATH[0] - side).accepted
+    d = _cmd(g, 1, now=11 * MS, q=interpolate(PATH, g.stream.plan.phase_of(1)) + side)
     assert not d.accepted and "38.05 rad/s, beyond its limit" in d.reason and g.refusals["velocity"] == 1
 
 
@@ -230,7 +243,11 @@ def test_a_command_that_lags_where_the_bridge_is_on_the_path_is_refused_as_a_jum
     # 690 ms on, seq 11 (the path at 11 ms, 0.0345 rad behind where the bridge's clock is on it) arrives fresh
     d = _cmd(g, 11, now=700 * MS)
     assert not d.accepted and "0.034 rad from where the bridge is on the path (limit 0.03)" in d.reason
-    assert g.refusals["jump"] == 1 and _cmd(g, 700).accepted
+    # and the command due now is as far from where the robot was sent: without a ride through the
+    # gap, no command moves the robot a stall's worth at once (the watchdog holds)
+    d = _cmd(g, 700)
+    assert not d.accepted and "steps 0.035 rad from where the robot was sent" in d.reason
+    assert g.refusals["jump"] == 1 and g.refusals["step"] == 1
 
 
 def test_torque_is_clamped_and_reported():
@@ -339,14 +356,16 @@ def test_the_stream_takes_over_from_a_ride_without_a_jump_or_a_refusal():
     assert g.tick(61 * MS).ride is None and _cmd(g, 61).accepted and g.rejected == 0
 
 
-def test_the_stream_is_accepted_after_a_stall_the_jump_rule_used_to_lock_out():
+def test_the_stream_is_accepted_after_a_ride_where_the_old_jump_rule_locked_it_out():
     """Before the ride-through, the jump was measured from the last accepted command: once the path had
     moved max_step past it, no genuine command could be accepted again."""
-    g = _streaming(ride_through_ms=0, watchdog_ms=1_000.0)
-    stalled = _reference(g, 0.7)[0] - _reference(g, 0.010)[0]
-    assert np.abs(stalled).max() > g.limits.rules.max_step  # 690 ms of the path: 0.0345 rad, past the 0.03 rad step
-    assert _cmd(g, 700).accepted, g.last_reject
-    assert g.rejected == 0
+    g = _streaming(max_step=0.004)
+    stalled = _reference(g, 0.1)[0] - _reference(g, 0.010)[0]
+    assert np.abs(stalled).max() > g.limits.rules.max_step  # 90 ms of the path: 0.0045 rad, past the 0.004 rad step
+    for now_ms in range(16, 100):
+        assert g.tick(now_ms * MS).ride is not None
+    assert _cmd(g, 100).accepted, g.last_reject
+    assert g.rejected == 0 and not g.riding
 
 
 def test_a_command_from_behind_the_ride_is_refused_and_the_robot_is_not_taken_back():
@@ -376,7 +395,7 @@ def test_an_abort_or_a_fault_during_a_ride_holds_at_once():
     g = _streaming()
     assert g.tick(20 * MS).ride is not None
     assert "aborted by alice" in g.abort("alice", "") and g.mode == Mode.ABORTED
-    assert g.tick(21 * MS) == g.tick(22 * MS) and g.tick(21 * MS).ride is None and not g.riding
+    assert g.tick(21 * MS) is QUIET and g.tick(22 * MS) is QUIET and not g.riding
     g = _streaming()
     assert g.tick(20 * MS).ride is not None
     assert "outside the safe circle" in g.check_zmp(0.2) and g.tick(21 * MS).ride is None and g.mode == Mode.FAULT
@@ -423,3 +442,55 @@ def test_a_ride_waits_at_the_paths_end_for_the_final_command():
     np.testing.assert_array_equal(tick.ride.q, PATH[-1])
     d = _cmd(g, last, now=(last + 60) * MS, final=True)
     assert d.accepted and d.final and g.mode == Mode.IDLE and g.stream is None
+
+
+def test_a_command_received_before_a_ride_began_and_checked_after_it_ends_the_ride_at_zero():
+    g = _streaming()
+    assert g.tick(16 * MS).began
+    d = _cmd(g, 16, now=16 * MS - 100_000)  # received 0.1 ms before the ride's first tick, checked after it
+    assert d.accepted and not g.riding and g.snapshot()["ridden_ms"] == 0.0
+
+
+def test_one_valid_command_per_ride_cannot_keep_the_bridge_riding():
+    """A sender that lands one valid command every ride-through (the genuine stream stalled) rides on the
+    budget the stream had, and then holds."""
+    g = _streaming()
+    last, now_ms, held = 10, 10, ""
+    for _ in range(5):
+        for now_ms in range(last + 6, last + 100):
+            tick = g.tick(now_ms * MS)
+            if tick.fault:
+                held = tick.fault
+                break
+        if held:
+            break
+        last = now_ms + 1
+        assert _cmd(g, last).accepted, g.last_reject  # one valid command, 95 ms after the last
+    assert "all the ride-through left" in held and g.mode == Mode.HOLD, held
+    assert now_ms < 10 + 2 * 100, now_ms  # within the second ride: the first spent the budget
+
+
+def test_the_live_stream_earns_the_ride_through_back():
+    g = _streaming()
+    for now_ms in range(16, 66):  # a 50 ms ride
+        assert g.tick(now_ms * MS).ride is not None
+    assert _cmd(g, 66).accepted and g.stream.ride_budget_ns == pytest.approx(50 * MS, abs=MS)
+    for seq in range(67, 567):  # 500 ms of live stream earn 50 ms back, up to the 100 ms
+        assert _cmd(g, seq).accepted
+    assert g.stream.ride_budget_ns == pytest.approx(100 * MS, abs=MS)
+
+
+@pytest.mark.parametrize(
+    "rules, words",
+    [
+        (dict(ride_through_ms=float("nan")), "ride_through_ms must be in [0, 1000], not nan"),
+        (dict(ride_through_ms=float("inf")), "ride_through_ms must be in [0, 1000], not inf"),
+        (dict(ride_through_ms=-1.0), "ride_through_ms must be in [0, 1000]"),
+        (dict(watchdog_ms=float("nan")), "watchdog_ms must be a finite number > 0, not nan"),
+        (dict(max_step=0.0), "max_step must be a finite number > 0"),
+        (dict(ride_refill=2.0), "ride_refill must be in [0, 1]"),
+    ],
+)
+def test_rules_that_would_switch_a_check_off_are_refused_at_start(rules, words):
+    with pytest.raises(BridgeError, match=words.replace("[", "\\[").replace("]", "\\]")):
+        Rules(**rules)

@@ -219,9 +219,10 @@ MOTION_LIES = {
     "phase jump": (lambda c: {"phase": min(c.phase + 1.0, 9.0)}, "phase", ""),
     "1 rad in 5 ms": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 1.0 * SHOULDER)}, "path", ""),
     # 7.5 rad/s or more, within the path's tolerance (0.015 of 0.02 rad) and the step limit (0.02 rad):
-    # the speed tells, but not when it arrives more than 2.5 ms after the last genuine command (a
-    # stalled stream). It lifts the left forearm off its rim: the predicted ZMP refuses it then, as
-    # it had to in CI, where one got through and the bridge faulted at 0.1536 m.
+    # the speed tells, but not when it arrives more than 2.5 ms after what the robot was last sent (a
+    # genuine command, or the ride-through's reference, each ms in a stall). It lifts the left forearm
+    # off its rim: the predicted ZMP refuses it then, as it had to in CI, where one got through and the
+    # bridge faulted at 0.1536 m.
     "too fast on the path": (lambda c: {"q_des": schema.pack(schema.unpack(c.q_des, 8) + 0.015 * SHOULDER)}, "velocity", "zmp"),
     # within the torque's tolerance (10% + 1 N·m): it unloads both rims, and only the physics tells;
     # on the path out, from PRESSED

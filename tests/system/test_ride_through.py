@@ -5,6 +5,7 @@ ride-through (100 ms). The planner is stalled with SIGSTOP, which keeps its live
 token (a lease outlasts the stall), so only the stream's silence tells the bridge.
 """
 
+import re
 import signal
 import time
 
@@ -72,6 +73,9 @@ def _rides_through(stack: Stack, plan: schema.Plan, at_phase: float, scene) -> N
     # the genuine stream is accepted again after it (no jump lock-out), counted on the bridge's refusals
     refused = {r: n - before.refusals.get(r, 0) for r, n in end.refusals.items() if n > before.refusals.get(r, 0)}
     assert set(refused) <= STALL_REFUSALS and sum(refused.values()) <= 2, refused
+    # the planner went on at the tick due, not in a burst of the ticks it missed
+    skips = [int(ms) for ms in re.findall(r"ticks skipped after a stall of (\d+) ms", stack.log("planner"))]
+    assert any(ms >= 40 for ms in skips), skips
     after = [s for s in during if s.seq > ridden[-1].seq]
     assert after and after[-1].accepted > ridden[-1].accepted + 10  # and the stream goes on to its final command
 
@@ -109,7 +113,7 @@ def test_a_500_ms_stall_holds_after_the_ride_through(stack):
     assert stack.state.mode == "HOLD"
 
 
-def test_a_killed_planner_holds_on_its_lost_token_without_riding_through(stack):
+def test_a_killed_planner_holds_on_its_lost_token_at_once(stack):
     _approve(stack)
     time.sleep(0.3)
     t0 = time.time_ns()
@@ -117,5 +121,6 @@ def test_a_killed_planner_holds_on_its_lost_token_without_riding_through(stack):
     held = stack.wait_mode("HOLD", timeout=1)
     after_ms = (held.mode_since_ns - t0) / 1e6
     print(f"SIGKILL -> HOLD {after_ms:.1f} ms: {held.fault}")
-    # as before the ride-through (7-19 ms measured): the token's loss holds at once, whatever the ride
+    # as before the ride-through (7-19 ms measured): the token's loss holds at once, though the stream
+    # went quiet first and the bridge may already ride (it starts 6 ms after the last command)
     assert "liveliness" in held.fault and after_ms < RIDE_MS / 2, (after_ms, held.fault)
