@@ -193,7 +193,24 @@ def _stall_50ms(stack: Stack) -> str:
     time.sleep(0.05)
     stack.procs["planner"].send_signal(signal.SIGCONT)
     end = stack.wait_done(20)
-    return "IDLE at the goal" if end.mode == "IDLE" else f"{end.mode}: {end.fault}"
+    if end.mode == "IDLE":
+        return "IDLE at the goal"
+    said = [line for line in stack.log("bridge").splitlines() if "rejected" not in line][-3:]
+    return f"{end.mode}: {end.fault} (the bridge's last lines: {' | '.join(said)})"
+
+
+def _recover(stack: Stack) -> None:
+    """After a motion that did not end IDLE: stop the stream, and reset until the bridge is IDLE
+    (a FAULT whose measured ZMP is still outside r_s latches again at once: then say so)."""
+    _abort_stream(stack)
+    for _ in range(3):
+        stack.put(stack.keys.reset, schema.Reset(stamp_ns=time.time_ns(), who="benchmark"))
+        try:
+            stack.wait_mode("IDLE", timeout=3)
+            return
+        except AssertionError:
+            pass
+    raise AssertionError(f"the bridge stays {stack.state.mode} after three resets: {stack.state.fault}")
 
 
 def _holds(stack: Stack, cycles: int, out: dict, stalls: list[str]) -> None:
@@ -217,9 +234,9 @@ def _holds(stack: Stack, cycles: int, out: dict, stalls: list[str]) -> None:
             _reset(stack)
 
             stalls.append(_stall_50ms(stack))
+            print(f"benchmark: 50 ms stall: {stalls[-1]}", flush=True)
             if stack.state.mode != "IDLE":
-                _abort_stream(stack)
-                _reset(stack)
+                _recover(stack)
             elif schema.unpack(stack.state.object, 3)[1] > 0.8:  # back to the start: the next cycle plans the same path
                 plan = stack.goal(int(time.time_ns() % 2**31), START)
                 assert plan.feasible and stack.approve(plan.plan_id).accepted

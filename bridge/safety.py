@@ -60,6 +60,7 @@ import numpy as np
 
 from bridge.errors import BridgeError
 from bridge.verify import ZMP_TOL, Prediction, Predictor, Reference, VerifiedPlan
+from planner.physics import Controller
 from planner.planning import interpolate
 from planner.world import World
 from wire.schema import LATCHED, MOVING, Mode, clip
@@ -220,7 +221,8 @@ PHASE_TOL = 1e-9
 
 class Guard:
     """`predict(q_des, τ, reference)` is what a command would do to the ZMP (bridge.verify.Predictor), against the
-    plan at its phase: the guard's one piece of physics."""
+    plan at its phase; `equilibrium(q, γ)` the torque that holds q with the supports γ (planner.physics.Controller),
+    what a ride-through sends: the guard's physics, both given to it."""
 
     def __init__(
         self,
@@ -228,9 +230,12 @@ class Guard:
         joint_names: list[str],
         predict: Callable[[np.ndarray, np.ndarray, Reference], Prediction],
         contacts: int = 0,
+        equilibrium: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ):
         self.limits = limits
         self.predict = predict
+        #: None: the verified plan's torque, interpolated between its samples (a synthetic plan's, in tests)
+        self.equilibrium = equilibrium
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
         self._q_lo, self._q_hi = limits.q_min - 1e-9, limits.q_max + 1e-9  # rad: the limits, with rounding's slack
@@ -256,7 +261,10 @@ class Guard:
     @classmethod
     def of(cls, world: World, rules: Rules = Rules()) -> Guard:
         """The guard of the world's robot, predicting with its own model (bridge.verify.Predictor)."""
-        return cls(Limits.of(world, rules), world.robot.joint_names, Predictor(world), contacts=len(world.candidates))
+        equilibrium = Controller(world.robot, world.scene, list(world.candidates))
+        return cls(
+            Limits.of(world, rules), world.robot.joint_names, Predictor(world), len(world.candidates), equilibrium=equilibrium
+        )
 
     @property
     def mode(self) -> Mode:
@@ -537,8 +545,12 @@ class Guard:
         rule, why = self._moves(at.q, now_ns, st)  # a step: this loop itself was late, by more than the robot may move at once
         if rule:
             return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {why}"))
-        over = np.abs(at.tau) > lim.effort
-        tau = np.clip(at.tau, -lim.effort, lim.effort) if over.any() else at.tau
+        # the equilibrium at the reference itself, with the plan's γ there: exactly what the planner streams
+        # at that phase (and what the bridge holds with), so a ride sends the robot nothing the stream would
+        # not have; the verified torque is only linear between its samples
+        ref = self.equilibrium(at.q, at.support) if self.equilibrium is not None else at.tau
+        over = np.abs(ref) > lim.effort
+        tau = np.clip(ref, -lim.effort, lim.effort) if over.any() else ref
         seen = self.predict(at.q, tau, at)
         if not seen.zmp <= lim.safe_radius + ZMP_TOL:
             return Tick(fault=self._hold(Mode.HOLD, f"ride-through at phase {phase:.3f}: {seen.words(lim.safe_radius)}"))

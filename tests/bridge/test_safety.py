@@ -494,3 +494,22 @@ def test_the_live_stream_earns_the_ride_through_back():
 def test_rules_that_would_switch_a_check_off_are_refused_at_start(rules, words):
     with pytest.raises(BridgeError, match=words.replace("[", "\\[").replace("]", "\\]")):
         Rules(**rules)
+
+
+def test_a_ride_sends_the_equilibrium_at_its_reference_when_the_guard_has_one():
+    """The product's guard (Guard.of) rides with the equilibrium at q and the plan's γ there: what the planner
+    streams at that phase, not the verified torque's interpolation between its samples."""
+    g = _streaming()
+    seen = []
+
+    def equilibrium(q, gamma):
+        seen.append((q.copy(), gamma.copy()))
+        return np.full(N, 1.5)
+
+    g.equilibrium = equilibrium
+    tick = g.tick(20 * MS)
+    plan = g.stream.plan
+    at = plan.at(plan.phase_at(0.020))
+    assert np.all(tick.ride.tau == 1.5) and len(seen) == 1
+    np.testing.assert_allclose(seen[0][0], at.q, atol=1e-15)
+    np.testing.assert_allclose(seen[0][1], at.support, atol=1e-12)
