@@ -25,6 +25,7 @@ and a probe session that decodes every state and command. Side by side in one ru
 from __future__ import annotations
 
 import argparse
+import collections
 import re
 import signal
 import tempfile
@@ -122,6 +123,7 @@ def stream(
         "rides": end.rides,
         "ridden_max": ridden_max,
         "rejected": end.rejected,
+        "refusals": {r: n for r, n in end.refusals.items() if n},
         "ended": end.mode if end.mode == "IDLE" else f"{end.mode} at phase {end.phase:.2f}: {end.fault}",
         "held": end.mode != "IDLE",
         "gap_max": np.max(np.diff(recv)) / 1e6,
@@ -257,6 +259,17 @@ def _holds(stack: Stack, cycles: int, out: dict, stalls: list[str]) -> None:
         stack.close()
 
 
+def _by_rule(refusals: dict[str, int]) -> str:
+    return f" ({', '.join(f'{rule} {n}' for rule, n in sorted(refusals.items()))})" if refusals else ""
+
+
+def _stalls(who: str, ends: list[str]) -> str:
+    """How a set of 50 ms stalls ended, in words: how many at the goal, and how the others held."""
+    held = collections.Counter(x.split(" (the bridge's")[0].split(": no valid")[0] for x in ends if x != "IDLE at the goal")
+    others = f" ({', '.join(f'{n} {why}' for why, n in sorted(held.items()))})" if held else ""
+    return f"{who} {len(ends) - sum(held.values())} of {len(ends)} ended IDLE at the goal{others}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="length of each stream")
@@ -300,7 +313,7 @@ def main() -> None:
         lines.append(
             f"| {r['rate']:.0f} Hz | {r['qos']} | {r['n']} | {r['p50']:.3f} | {r['p99']:.3f} | {r['max']:.2f} | "
             f"{r['jitter_p99']:.3f} | {r['gap_max']:.1f} | {r['lost']} | {r['skipped']} | "
-            f"{r['rides']} ({r['ridden_max']:.1f}) | {r['rejected']} | {r['busy_p50']:.3f} | "
+            f"{r['rides']} ({r['ridden_max']:.1f}) | {r['rejected']}{_by_rule(r['refusals'])} | {r['busy_p50']:.3f} | "
             f"{r['busy_p99']:.3f} | {r['ended']} |"
         )
     for rate in (500.0, 1000.0):
@@ -324,24 +337,8 @@ def main() -> None:
             f"| {name} | {np.median(v):.2f} | {np.percentile(v, 95):.2f} | {v.max():.2f} "
             f"| {np.median(b):.2f} | {np.percentile(b, 95):.2f} | {b.max():.2f} |"
         )
-    carried = sum(x == "IDLE at the goal" for x in stalls)
-    carried_before = sum(x == "IDLE at the goal" for x in stalls_before)
-    lines += [
-        "",
-        f"A 50 ms SIGSTOP of the planner mid-motion, {args.cycles} times: with the ride-through {carried} of "
-        f"{len(stalls)} ended IDLE at the goal; before it {carried_before} of {len(stalls_before)}"
-        + (
-            f" ({'; '.join(sorted(set(x for x in stalls_before if x != 'IDLE at the goal')))[:300]})"
-            if carried_before < len(stalls_before)
-            else ""
-        )
-        + (
-            f". With it, not carried: {'; '.join(x for x in stalls if x != 'IDLE at the goal')[:300]}"
-            if carried < len(stalls)
-            else ""
-        )
-        + ".",
-    ]
+    lines += ["", f"A 50 ms SIGSTOP of the planner mid-motion, {args.cycles} times: " + _stalls("with the ride-through", stalls)
+              + "; " + _stalls("before it", stalls_before) + "."]  # fmt: skip
     ours = [r for r in streams if r["ride"]]
     before = [r for r in streams if not r["ride"]]
     held = sum(r["held"] for r in ours)
