@@ -33,7 +33,7 @@ from records.recording import RecordingError
 from wire.errors import WireError
 from wire.keys import DEFAULT_PREFIX
 from wire.pki import ROLES
-from wire.session import INSECURE_ROUTER, ROUTER, Endpoints
+from wire.session import INSECURE_ROUTER, RELAY, ROUTER, Endpoints
 
 #: every error a sub-command may raise on bad input; the CLI says it in one line and exits with 2
 ERRORS = (PlannerError, WireError, BridgeError, PlannerServiceError, AppError, RecordingError, UpError)
@@ -222,6 +222,13 @@ def _report(args) -> int:
     return 0
 
 
+def _relay(args) -> int:
+    from glovebox import relay
+
+    ep = Endpoints.relay(args.listen, args.connect, prefix=args.prefix)
+    return _until_signal(lambda stop: relay.run(dataclasses.replace(ep, router_names=tuple(args.router_name or ())), stop))
+
+
 def _up(args) -> int:
     from glovebox.up import up
 
@@ -405,10 +412,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("role", choices=ROLES, help="the certificate's role: who the router's access control takes you for")
     p.add_argument("--export", metavar="DIR", help="write the role's key material and config into DIR, for another machine")
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix the router's access control names (default %(default)s)")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT", help=f"where the role connects (default {ROUTER})")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"where the role connects (default {ROUTER}; an observer: the relay, {RELAY})",
+    )
     p.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"bridge: where it listens (default {ROUTER})")
     p.add_argument("--router-name", action="append", metavar="NAME", help="an IP or DNS name the router is dialled by")
     p.set_defaults(run=_credentials)
+
+    p = sub.add_parser("relay", help="the observers' router: observers connect here, never to the bridge's router")
+    p.add_argument("--listen", default=RELAY, metavar="ENDPOINT", help="where observers connect (default %(default)s)")
+    p.add_argument("--connect", default=ROUTER, metavar="ENDPOINT", help="the bridge's router (default %(default)s)")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
+    p.add_argument("--router-name", action="append", metavar="NAME", help="an IP or DNS name observers dial the relay by")
+    p.set_defaults(run=_relay)
 
     p = sub.add_parser("up", help="start bridge, planner and GUI on 127.0.0.1; Ctrl-C stops them all")
     _solver_args(p)
@@ -417,6 +436,9 @@ def main(argv: list[str] | None = None) -> int:
     _realtime_args(p)
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="key prefix (default %(default)s)")
     p.add_argument("--router", help=f"the bridge's router endpoint (default {ROUTER}, or {INSECURE_ROUTER} with --insecure)")
+    p.add_argument(
+        "--relay", default=RELAY, help="the observers' relay (default %(default)s; none with --insecure: no observer role there)"
+    )
     p.add_argument(
         "--insecure",
         action="store_true",

@@ -168,6 +168,8 @@ class Stack:
         self.port = free_port()
         self.secure = secure
         self.router = f"{'tls' if secure else 'tcp'}/127.0.0.1:{self.port}"
+        #: the observers' relay (glovebox.relay), as `up` starts it; plain tcp has no roles, and none
+        self.relay = f"tls/127.0.0.1:{free_port()}" if secure else None
         self.home = tmp / "home"
         self.home.mkdir(mode=0o700, exist_ok=True)
         if secure:
@@ -193,6 +195,7 @@ class Stack:
         if up is not None:
             self.gui_port = free_port()
             args = ["up", *common, "--router", self.router, "--port", str(self.gui_port), *watchdog]
+            args += ["--relay", self.relay] if secure else []
             self.start("up", [*args, "--recordings", str(tmp / "recordings"), "--segment-time", str(segment_time), *up])
             planner = False  # up starts it, and the app and the recorder
         else:
@@ -205,6 +208,8 @@ class Stack:
         declare(self.session.declare_subscriber(k.reach, self._on(schema.ReachMap, self.maps)))
         declare(self.session.declare_subscriber(k.cmd, self._count))
         declare(self.session.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True))
+        if secure and up is None:
+            self.start("relay", ["relay", *common, "--listen", self.relay, "--connect", self.router])
         if planner:
             args = ["planner", *common, "--connect", self.router, "--segment-time", str(segment_time), *planner_args]
             self.start("planner", args)
@@ -229,7 +234,9 @@ class Stack:
         return self.logs[name].read_text()
 
     def endpoints(self, role: str) -> Endpoints:
-        """A client session of this stack's bus as `role`."""
+        """A client session of this stack's bus as `role`: an observer's of its relay, every other's of the router."""
+        if role == pki.OBSERVER_ROLE and self.relay is not None:
+            return client(self.relay, role, self.home)
         return client(self.router, role, self.home)
 
     def _connect(self):

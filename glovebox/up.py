@@ -1,8 +1,10 @@
 """`glovebox up`: bridge, planner and GUI as separate processes on 127.0.0.1.
 
-The bridge starts first: its session is the Zenoh router the others connect to.
+The bridge starts first: its session is the Zenoh router the others connect to. Then the
+observers' relay (glovebox.relay), where observers connect, so that none of them can take
+one of the router's sessions from the stack's own processes.
 
-- A recorder, planner or app that dies is started again, after a backoff that
+- A relay, recorder, planner or app that dies is started again, after a backoff that
   doubles from RESTART_S up to RESTART_MAX_S (back to RESTART_S once it has run
   STEADY_S), and `up` says so. The bridge is never stopped because another died:
   the robot stays held by it.
@@ -77,6 +79,8 @@ def up(args) -> int:
     check_free(router)
     check_free(f"tcp/127.0.0.1:{args.port}")
     if not args.insecure:
+        check_free(args.relay)
+    if not args.insecure:
         pki.ensure()  # here, once: the children then find their credentials made
     solver = _forward(args, ["scene", "solver", "balance", "no_torque_limits"])
     base = [sys.executable, "-m", "glovebox.cli"]
@@ -107,6 +111,9 @@ def up(args) -> int:
     try:
         procs["bridge"] = subprocess.Popen(bridge)
         _wait_listening(router, procs["bridge"], READY_S)
+        if not args.insecure:  # plain tcp has no roles: there, an observer is any client of the router
+            relay = [*base, "relay", "--prefix", args.prefix, "--listen", args.relay, "--connect", router]
+            children.append(Child("relay", relay))
         if not args.no_record:  # before the others, so it misses nothing they say
             record = [*base, "record", "--prefix", args.prefix, "--connect", router, "--out", args.recordings, *secure]
             children.append(Child("recorder", [*record, "--scene", args.scene]))
@@ -114,7 +121,8 @@ def up(args) -> int:
         for child in children:
             procs[child.name] = child.start()
 
-        print(f"glovebox up: bridge (router {router}), planner and app running; prefix {args.prefix}", flush=True)
+        relayed = "" if args.insecure else f", observers' relay on {args.relay}"
+        print(f"glovebox up: bridge (router {router}), planner and app running{relayed}; prefix {args.prefix}", flush=True)
         from app.users import first_supervisor
 
         url = first_supervisor(home(), f"http://127.0.0.1:{args.port}")  # the first run's user, as Jupyter's token

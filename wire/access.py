@@ -8,8 +8,16 @@ name (wire.pki), default deny:
 | planner  | plan, cmd, status, reach       | —         | alive/planner       | everything    |
 | app      | goal, reset, status            | approve   | alive/app           | everything    |
 | recorder | status                         | —         | alive/recorder      | everything    |
-| observer | —                              | —         | —                   | everything    |
+| relay    | —                              | —         | —                   | everything    |
 | every role | abort                        |           |                     |               |
+
+Observers never reach the router: their certificates are of a CA of their own, which the
+router does not trust (wire.pki), so none of them can take one of its MAX_SESSIONS from the
+stack's processes. They connect to the relay (glovebox.relay), a router of its own with
+RELAY_MAX_SESSIONS, which is one client of the bridge's router with the observers' rights
+(the `relay` row). Its own access control (`relay_access_control`) gives an observer the
+same: read everything, put abort. The traffic from the router above it is the router's,
+already checked there.
 
 Only the bridge publishes `state` and `approved`, answers `approve` and holds
 `alive/bridge`: no rule grants them to any client. The bridge is the router's own
@@ -32,7 +40,7 @@ PUTS: dict[str, tuple[str, ...]] = {
     "planner": ("plan", "cmd", "status", "reach"),
     "app": ("goal", "reset", "status"),
     "recorder": ("status",),
-    "observer": (),
+    "relay": (),
 }
 #: what each client role may query
 QUERIES: dict[str, tuple[str, ...]] = {"app": ("approve",)}
@@ -42,8 +50,13 @@ EVERY_ROLE_PUTS = ("abort",)
 ALIVE = ("planner", "app", "recorder")
 #: the clients' roles, in the ACL's order
 CLIENT_ROLES = tuple(PUTS)
-#: sessions the router takes: the three processes and the recorder, and room for tools and restarts
+#: sessions the router takes: the planner, the app, the recorder and the relay, and room for restarts
+#: and the roles' own tools; no observer can take one (wire.pki)
 MAX_SESSIONS = 16
+#: sessions the relay takes: the observers' (a buggy or hostile one can exhaust these, and only these)
+RELAY_MAX_SESSIONS = 64
+#: the relay's clients, and the router above it (its certificate's CN)
+RELAY_CLIENTS = ("observer",)
 
 
 def may_put(role: str, key: str) -> bool:
@@ -57,25 +70,7 @@ def may_query(role: str, key: str) -> bool:
 
 def access_control(keys: Keys) -> dict:
     """The router's `access_control` section."""
-    rules = [
-        # reading: subscribe (samples and liveliness) in; samples, tokens and replies out
-        _rule(
-            "read_in",
-            "ingress",
-            ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
-            [keys.everything],
-        ),
-        # egress reply: the app's approve gets the bridge's answer; liveliness_token: anyone
-        # watching alive/** sees the others; declare_*: a client learns where subscribers and
-        # the queryable are (write-side filtering)
-        _rule(
-            "read_out",
-            "egress",
-            ["put", "delete", "reply", "liveliness_token", "declare_subscriber", "declare_queryable"],
-            [keys.everything],
-        ),
-        _rule("every_role_put", "ingress", ["put"], [getattr(keys, k) for k in EVERY_ROLE_PUTS]),
-    ]
+    rules = _reading(keys)
     policies = [{"id": "every_role", "rules": ["read_in", "read_out", "every_role_put"], "subjects": list(CLIENT_ROLES)}]
     for role in CLIENT_ROLES:
         own = []
@@ -95,6 +90,60 @@ def access_control(keys: Keys) -> dict:
         "subjects": [{"id": role, "cert_common_names": [role]} for role in CLIENT_ROLES],
         "policies": policies,
     }
+
+
+def relay_access_control(keys: Keys, router_role: str) -> dict:
+    """The relay's `access_control` section: an observer reads everything and puts abort; the router
+    above it (`router_role`, its certificate's CN) passes everything, which the router checked."""
+    upstream = _rule("from_router", "ingress", ALL_MESSAGES, [keys.everything])
+    upstream_out = _rule("to_router", "egress", ALL_MESSAGES, [keys.everything])
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": [*_reading(keys), upstream, upstream_out],
+        "subjects": [{"id": role, "cert_common_names": [role]} for role in (*RELAY_CLIENTS, router_role)],
+        "policies": [
+            {"id": "every_role", "rules": ["read_in", "read_out", "every_role_put"], "subjects": list(RELAY_CLIENTS)},
+            {"id": "router", "rules": ["from_router", "to_router"], "subjects": [router_role]},
+        ],
+    }
+
+
+#: every message kind Zenoh's access control names
+ALL_MESSAGES = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "reply",
+    "declare_queryable",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+]
+
+
+def _reading(keys: Keys) -> list[dict]:
+    """What every client role may: subscribe to everything, receive it, and put abort."""
+    return [
+        # reading: subscribe (samples and liveliness) in; samples, tokens and replies out
+        _rule(
+            "read_in",
+            "ingress",
+            ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            [keys.everything],
+        ),
+        # egress reply: the app's approve gets the bridge's answer; liveliness_token: anyone
+        # watching alive/** sees the others; declare_*: a client learns where subscribers and
+        # the queryable are (write-side filtering)
+        _rule(
+            "read_out",
+            "egress",
+            ["put", "delete", "reply", "liveliness_token", "declare_subscriber", "declare_queryable"],
+            [keys.everything],
+        ),
+        _rule("every_role_put", "ingress", ["put"], [getattr(keys, k) for k in EVERY_ROLE_PUTS]),
+    ]
 
 
 def size_limits(keys: Keys) -> list[dict]:

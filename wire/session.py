@@ -31,6 +31,8 @@ from wire.schema import VERSION, Message
 ROUTER = "tls/127.0.0.1:7447"
 #: the same without TLS (--insecure)
 INSECURE_ROUTER = "tcp/127.0.0.1:7447"
+#: the observers' relay in the embedded default (glovebox.relay): where an observer connects
+RELAY = "tls/127.0.0.1:7448"
 #: ms; a hung peer is noticed after the lease (Zenoh's default is 10 s)
 LEASE_MS = 1000
 #: µs a full link queue may hold up the sender before a droppable message is dropped
@@ -79,9 +81,15 @@ class Endpoints:
 
     @classmethod
     def client(cls, role: str, *connect: str, secure: bool = True, prefix: str = DEFAULT_PREFIX) -> Endpoints:
-        """Every other process's session: a client of the router, as `role`."""
-        default = ROUTER if secure else INSECURE_ROUTER
+        """Every other process's session: a client of the router, as `role`; an observer's, of the relay."""
+        default = (RELAY if role == pki.OBSERVER_ROLE else ROUTER) if secure else INSECURE_ROUTER
         return cls("client", connect=connect or (default,), role=role, secure=secure, prefix=prefix)
+
+    @classmethod
+    def relay(cls, listen: str = RELAY, router: str = ROUTER, prefix: str = DEFAULT_PREFIX) -> Endpoints:
+        """The observers' relay (glovebox.relay): a router of its own on `listen`, and a client of the
+        bridge's router as `relay`, with the observers' rights there."""
+        return cls("router", listen=(listen,), connect=(router,), role=pki.RELAY_ROLE, prefix=prefix)
 
 
 def payload(sample: zenoh.Sample | zenoh.Query, cls: type[Message]) -> bytes:
@@ -167,7 +175,25 @@ def settings(ep: Endpoints) -> dict:
             "plain tcp only with --insecure, which drops every certificate and access check"
         )
     link["protocols"] = ["tls"]  # tcp, udp, quic, ws: refused
-    if ep.mode == "router":
+    if ep.mode == "router" and ep.role == pki.RELAY_ROLE:
+        d = pki.ensure(ep.home, _router_names(ep))
+        up, down = pki.credential(pki.RELAY_ROLE, d.parent), pki.credential(pki.RELAY_SERVER, d.parent)
+        link["tls"] = {
+            "root_ca_certificate": str(d / pki.RELAY_TRUST),  # the router's CA above, the observers' below
+            "listen_private_key": str(down.key),
+            "listen_certificate": str(down.cert),
+            "connect_private_key": str(up.key),
+            "connect_certificate": str(up.cert),
+            "enable_mtls": True,
+            "verify_name_on_connect": True,
+            "close_link_on_expiration": True,
+        }
+        keys = Keys(ep.prefix)
+        out["transport"]["unicast"] = {"max_sessions": access.RELAY_MAX_SESSIONS}
+        out["adminspace"] = {"enabled": False}
+        out["access_control"] = access.relay_access_control(keys, pki.ROUTER_ROLE)
+        out["low_pass_filter"] = access.size_limits(keys)
+    elif ep.mode == "router":
         c = pki.credential(pki.ROUTER_ROLE, pki.ensure(ep.home, _router_names(ep)).parent)
         link["tls"] = {
             "root_ca_certificate": str(c.ca),  # the one CA whose client certificates it takes
@@ -263,7 +289,12 @@ def open_session(ep: Endpoints) -> zenoh.Session:
     except zenoh.ZError as exc:
         where = f"listen {list(ep.listen)}, connect {list(ep.connect)}"
         hint = ""
-        if ep.secure and ep.mode != "router":
+        if ep.secure and ep.role == pki.OBSERVER_ROLE:
+            hint = (
+                f". An observer connects to the observers' relay (`glovebox up` starts it on {RELAY}), never to the "
+                "bridge's router, which does not trust the observers' CA: is the relay up at that endpoint?"
+            )
+        elif ep.secure and ep.mode != "router":
             # Zenoh says only "Unable to connect"; the refusal's reason is in the router's log
             hint = (
                 f". Is the bridge up, and are these the {ep.role} credentials of its CA (`glovebox credentials {ep.role}`)? "

@@ -148,9 +148,15 @@ def test_a_certificate_from_another_ca_cannot_connect(stack, tmp_path):
         zenoh.open(cfg)
 
 
+def test_an_observers_certificate_cannot_open_a_session_on_the_router(stack):
+    """Of the observers' own CA, which the router does not trust: no observer takes one of its sessions."""
+    with pytest.raises(SessionError, match="never to the bridge's router"):
+        open_session(dataclasses.replace(stack.endpoints("observer"), connect=(stack.router,)))
+
+
 def test_a_users_own_tool_joins_as_an_observer_with_the_printed_config(stack):
     run = subprocess.run(
-        [sys.executable, "-m", "glovebox.cli", "credentials", "observer", "--connect", stack.router, "--prefix", stack.prefix],
+        [sys.executable, "-m", "glovebox.cli", "credentials", "observer", "--connect", stack.relay, "--prefix", stack.prefix],
         cwd=REPO, env=dict(os.environ, GLOVEBOX_HOME=str(stack.home)), capture_output=True, text=True,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr

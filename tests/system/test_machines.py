@@ -1,6 +1,7 @@
 """Three machines: bridge, planner and app each in a network namespace of its own, joined by veth
 pairs through a switch namespace, each with only its role's exported credentials; a goal,
-its preview, the approval and the motion, over mutual TLS across them.
+its preview, the approval and the motion, over mutual TLS across them. The observers' relay
+runs on the bridge's machine, and an observer on the app's reads the bus through it.
 
 Needs root (`ip netns`); CI runs as root. Nothing is added to the root namespace, and
 every namespace is deleted on every path.
@@ -21,6 +22,7 @@ from wire import pki
 
 ADDRESS = {"bridge": "10.77.0.1", "planner": "10.77.0.2", "app": "10.77.0.3"}
 PORT = 7447  # the product's: each namespace has its ports to itself
+RELAY_PORT = 7448
 
 pytestmark = pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which("ip") is None,
@@ -62,7 +64,7 @@ def machines():
 def _export(issuer, role: str, out, router: str) -> None:
     """`glovebox credentials ROLE --export DIR` on the machine that holds the CA, as a user runs it."""
     cmd = [sys.executable, "-m", "glovebox.cli", "credentials", role, "--export", str(out), "--router-name", ADDRESS["bridge"]]
-    cmd += ["--listen", router] if role == "bridge" else ["--connect", router]
+    cmd += ["--listen", router] if role == "bridge" else ["--connect", router] if role != "relay" else []
     run = subprocess.run(cmd, cwd=REPO, env=dict(os.environ, GLOVEBOX_HOME=str(issuer)), capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert not (out / "pki" / "ca.key").exists()  # the CA's key never leaves its machine
@@ -80,7 +82,12 @@ def test_goal_preview_approve_and_motion_across_three_machines_over_mtls(machine
     homes = {role: tmp_path / f"machine-{role}" for role in ADDRESS}
     for role, home in homes.items():
         _export(issuer, role, home, router)
-    procs, logs = {}, {role: tmp_path / f"{role}.log" for role in ADDRESS}
+    relay = f"tls/{ADDRESS['bridge']}:{RELAY_PORT}"
+    # the relay on the bridge's machine, an observer on the app's: each a $GLOVEBOX_HOME of its own
+    homes["relay"], homes["observer"] = tmp_path / "machine-bridge-relay", tmp_path / "machine-app-observer"
+    _export(issuer, "relay", homes["relay"], router)
+    _export(issuer, "observer", homes["observer"], relay)
+    procs, logs = {}, {role: tmp_path / f"{role}.log" for role in (*ADDRESS, "relay")}
     glovebox = ["-m", "glovebox.cli"]
     common = ["--prefix", prefix]
     try:
@@ -88,6 +95,9 @@ def test_goal_preview_approve_and_motion_across_three_machines_over_mtls(machine
             procs["bridge"] = _on(machines["bridge"], homes["bridge"], [*glovebox, "bridge", *common, "--listen", router], log)
         # the clients exit when there is no router to connect to: the bridge first, as `glovebox up` does
         wait_for(lambda: "bridge: up" in logs["bridge"].read_text(), 60, "the bridge's router")
+        with open(logs["relay"], "w") as log:
+            args = [*glovebox, "relay", *common, "--listen", relay, "--connect", router]
+            procs["relay"] = _on(machines["bridge"], homes["relay"], args, log)
         with open(logs["planner"], "w") as log:
             args = [*glovebox, "planner", *common, "--connect", router, "--segment-time", "0.3"]
             procs["planner"] = _on(machines["planner"], homes["planner"], args, log)
@@ -120,6 +130,28 @@ def test_goal_preview_approve_and_motion_across_three_machines_over_mtls(machine
             cwd=REPO, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
         assert run.stdout.strip() == "refused", run.stdout + run.stderr
+
+        # an observer on the app's machine reads the bridge's state through the relay, and its
+        # certificate (of the observers' CA) is refused by the router itself
+        code = (
+            "import dataclasses, time\n"
+            "from wire.session import Endpoints, open_session\n"
+            f"ep = Endpoints.client('observer', {relay!r}, prefix={prefix!r})\n"
+            "got = []\n"
+            "with open_session(ep) as s:\n"
+            f"    s.declare_subscriber({prefix!r} + '/state', lambda _: got.append(1))\n"
+            "    time.sleep(2.0)\n"
+            "print(len(got))\n"
+            "try:\n"
+            f"    open_session(dataclasses.replace(ep, connect=({router!r},))); print('connected')\n"
+            "except Exception:\n    print('refused')\n"
+        )
+        run = subprocess.run(
+            ["ip", "netns", "exec", machines["app"], "env", f"GLOVEBOX_HOME={homes['observer']}", sys.executable, "-c", code],
+            cwd=REPO, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        states, router_said = (run.stdout.split() + ["", ""])[:2]
+        assert states.isdigit() and int(states) >= 150 and router_said == "refused", run.stdout + run.stderr
         assert all(p.poll() is None for p in procs.values()), logs_text  # nothing fell over
         bridge_cert = x509.load_pem_x509_certificate(pki.credential("bridge", homes["bridge"]).cert.read_bytes())
         assert {ADDRESS["bridge"], "127.0.0.1"} <= set(pki.router_names_of(bridge_cert))

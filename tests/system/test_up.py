@@ -45,7 +45,7 @@ def test_up_starts_everything_and_sigterm_stops_it_within_2_s(tmp_path):
             )
             wait_for(lambda: alive.get("planner") and alive.get("bridge"), 60, "planner and bridge liveliness")
             sub.undeclare()
-        assert len(_running(prefix)) == 5  # up, bridge, recorder, planner, app
+        assert len(_running(prefix)) == 6  # up, bridge, relay, recorder, planner, app
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=5)

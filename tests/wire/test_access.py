@@ -18,7 +18,8 @@ TABLE = {
     "planner": {"plan", "cmd", "status", "reach", "abort"},
     "app": {"goal", "reset", "status", "abort"},
     "recorder": {"status", "abort"},
-    "observer": {"abort"},
+    "relay": {"abort"},  # the observers' relay, at the router: an observer's rights
+    "observer": {"abort"},  # at the relay
 }
 
 
@@ -53,11 +54,28 @@ def test_every_keys_size_limit_is_its_messages_bound():
     assert limits["**"] == schema.Plan.MAX_BYTES
 
 
-def test_zenoh_takes_the_router_and_every_clients_config(tmp_path):
+def test_no_observer_is_a_subject_of_the_router_and_the_relay_gives_it_an_observers_rights():
+    router = access.access_control(KEYS)
+    assert "observer" not in {s["id"] for s in router["subjects"]} and "relay" in {s["id"] for s in router["subjects"]}
+    assert _rules_of(router, "relay") == _rules_of(router, "recorder")[:3]  # read, and abort: nothing of its own
+    relay = access.relay_access_control(KEYS, "bridge")
+    assert relay["default_permission"] == "deny"
+    assert {s["id"] for s in relay["subjects"]} == {"observer", "bridge"}
+    observer = _rules_of(relay, "observer")
+    puts = {k for r in observer if r["flows"] == ["ingress"] and "put" in r["messages"] for k in r["key_exprs"]}
+    assert puts == {KEYS.abort}
+    assert not any("query" in r["messages"] or "liveliness_token" in r["messages"] for r in observer if r["flows"] == ["ingress"])
+
+
+def test_zenoh_takes_the_router_the_relay_and_every_clients_config(tmp_path):
     pki.ensure(tmp_path)
     router = Endpoints.router()
     zenoh.Config.from_json5(json.dumps(settings(replace(router, home=tmp_path))))  # raises on an unknown key
-    for role in access.CLIENT_ROLES:
+    relay = settings(replace(Endpoints.relay(), home=tmp_path))
+    assert relay["transport"]["unicast"]["max_sessions"] == access.RELAY_MAX_SESSIONS > access.MAX_SESSIONS
+    zenoh.Config.from_json5(json.dumps(relay))
+    assert Endpoints.client("observer").connect == ("tls/127.0.0.1:7448",)  # an observer dials the relay
+    for role in (*access.CLIENT_ROLES, "observer"):
         ep = replace(Endpoints.client(role), home=tmp_path)
         cfg = settings(ep)
         tls = cfg["transport"]["link"]["tls"]
