@@ -134,6 +134,10 @@ def ensure(base: Path | None = None, router_names: Iterable[str] = ()) -> Path:
         if (d / OBSERVERS / "ca.pem").exists() and not (d / OBSERVERS / "ca.key").exists() and not (d / "ca.pem").exists():
             return d  # an observer's credentials exported here, and nothing else
         wanted = set(LOCAL_NAMES) | set(router_names)
+        for legacy in (d / f"{OBSERVER_ROLE}.pem", d / f"{OBSERVER_ROLE}.key"):
+            # an observer's certificate of the stack's CA, from before the observers had their own: the
+            # router would take its sessions. Gone here; a copy exported before is revoked only by `rotate`
+            legacy.unlink(missing_ok=True)
         stack = _ensure_ca(d, STACK_ROLES, wanted, "glovebox local CA")
         if stack and _ensure_ca(private_dir(d / OBSERVERS), OBSERVER_CERTS, wanted, "glovebox observers CA"):
             trust = (d / "ca.pem").read_bytes() + (d / OBSERVERS / "ca.pem").read_bytes()

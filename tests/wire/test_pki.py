@@ -128,3 +128,12 @@ def test_processes_started_together_make_one_ca(tmp_path):
         _cert(tmp_path / "pki" / f"{role}.pem").verify_directly_issued_by(ca)
     observers = _cert(tmp_path / "pki" / pki.OBSERVERS / "ca.pem")
     _cert(pki.credential("observer", tmp_path).cert).verify_directly_issued_by(observers)
+
+
+def test_an_observer_certificate_of_the_stacks_ca_from_before_is_removed(tmp_path):
+    d = pki.ensure(tmp_path)
+    (d / "observer.pem").write_bytes((d / "planner.pem").read_bytes())  # as an older PKI had it: the stack's CA
+    (d / "observer.key").write_bytes((d / "planner.key").read_bytes())
+    pki.ensure(tmp_path)
+    assert not (d / "observer.pem").exists() and not (d / "observer.key").exists()
+    _cert(pki.credential("observer", tmp_path).cert).verify_directly_issued_by(_cert(d / pki.OBSERVERS / "ca.pem"))
