@@ -33,7 +33,7 @@ from wire import pki, schema
 from wire.errors import WireError
 from wire.keys import Keys
 from wire.schema import MOVING
-from wire.session import Endpoints, open_session
+from wire.session import Endpoints, host_port, open_session
 
 #: where the processes run from: the tree this module was imported from
 REPO = Path(__file__).resolve().parents[1]
@@ -79,6 +79,12 @@ def wait_for(condition, timeout: float, what: str):
 def client(router: str, role: str = "app", home: Path | None = None) -> Endpoints:
     """A client of router as `role`: mTLS with the credentials in `home` for a tls/ router, plain for tcp/."""
     return dataclasses.replace(Endpoints.client(role, router, secure=router.startswith("tls/")), home=home)
+
+
+def _listening(endpoint: str) -> bool:
+    """Something accepts connections at a tcp/ or tls/ endpoint."""
+    with socket.socket() as s:
+        return s.connect_ex(host_port(endpoint)) == 0
 
 
 def try_open(router: str, role: str = "app", home: Path | None = None):
@@ -210,6 +216,7 @@ class Stack:
         declare(self.session.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True))
         if secure and up is None:
             self.start("relay", ["relay", *common, "--listen", self.relay, "--connect", self.router])
+            wait_for(lambda: "relay: up" in self.log("relay"), 60, "the observers' relay")
         if planner:
             args = ["planner", *common, "--connect", self.router, "--segment-time", str(segment_time), *planner_args]
             self.start("planner", args)
@@ -219,6 +226,8 @@ class Stack:
             wait_for(lambda: self.alive.get("app"), 60, "the app's liveliness token")
         if up is not None:
             wait_for(lambda: self.alive.get("planner") and self.alive.get("app"), 60, "up's planner and app")
+            if secure:
+                wait_for(lambda: _listening(self.relay), 60, "up's relay")
         wait_for(lambda: self.states, 10, "the bridge's state")
 
     def start(self, name: str, args: list[str], env: dict[str, str] | None = None) -> None:

@@ -7,17 +7,19 @@ so observers can take only the relay's.
 """
 
 import dataclasses
+import json
 import os
 import signal
 import threading
 import time
 
 import pytest
+import zenoh
 
 from glovebox.harness import FLAGS, VIEW, Stack, chromium, log_in, new_login, wait_for
-from wire import access, schema
+from wire import access, pki, schema
 from wire.errors import SessionError
-from wire.session import open_session
+from wire.session import open_session, settings
 
 TARGET = [0.0, 1.02]  # the paper's path, out to its far end
 #: observer sessions held open: more than the router's sessions, fewer than the relay's
@@ -140,10 +142,19 @@ def test_an_observer_through_the_relay_reads_state_at_full_rate_and_may_put_only
         stack.close()
 
 
-def test_an_observers_certificate_is_refused_by_the_router(tmp_path):
+def test_an_observers_certificate_is_refused_by_the_router_and_the_bridges_by_the_relay(tmp_path):
     stack = Stack(tmp_path, planner=False)
     try:
         with pytest.raises(SessionError, match="never to the bridge's router"):
             open_session(dataclasses.replace(stack.endpoints("observer"), connect=(stack.router,)))
+        # the relay trusts the stack's CA too (for the router above it), and passes what its router (CN bridge)
+        # sends: the bridge's certificate, presented by a client, must not pass for it. It is serverAuth only
+        with open_session(stack.endpoints("observer")):  # the relay is up: the observer's own certificate connects
+            pass
+        cfg = settings(stack.endpoints("observer"))
+        bridge = pki.credential("bridge", stack.home)
+        cfg["transport"]["link"]["tls"].update(connect_private_key=str(bridge.key), connect_certificate=str(bridge.cert))
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
     finally:
         stack.close()
