@@ -124,3 +124,29 @@ def test_a_killed_planner_holds_on_its_lost_token_at_once(stack):
     # as before the ride-through (7-19 ms measured): the token's loss holds at once, though the stream
     # went quiet first and the bridge may already ride (it starts 6 ms after the last command)
     assert "liveliness" in held.fault and after_ms < RIDE_MS / 2, (after_ms, held.fault)
+
+
+def test_a_50_ms_stall_is_ridden_through_in_physics(tmp_path, scene):
+    """The same on MuJoCo (--backend mujoco --lockstep: the engine steps with the stream and the ride's
+    references), which shares none of the planner's statics: the ride's torque holds the lean in dynamics."""
+    stack = Stack(tmp_path, watchdog_ms=None, ride_through_ms=None, bridge_args=["--backend", "mujoco", "--lockstep"])
+    try:
+        time.sleep(0.5)  # the engine settles its contacts in real time while the bridge holds
+        plan = stack.goal(1, list(scene.path_xy()[-1]))
+        assert plan.feasible, plan.reason
+        assert stack.approve(plan.plan_id).accepted
+        stack.wait_mode("EXECUTING")
+        first = len(stack.states)
+        _stall(stack, 4.0, 50.0)  # both rims loaded
+        end = stack.wait_done(30)
+        during = stack.states[first:]
+        bar = np.linalg.norm(schema.unpack(end.object, 3) - schema.unpack(plan.waypoints[-1].object, 3))
+        print(f"in physics: {end.mode}, {end.rides} rides ({end.ridden_ms:.1f} ms), ZMP at most "
+              f"{max(s.zmp_distance for s in during):.4f} m, bar {bar * 1e3:.1f} mm from the plan's end")  # fmt: skip
+        assert end.mode == "IDLE", (end.mode, end.fault)
+        assert any(s.riding for s in during) and end.rides >= 1
+        assert max(s.zmp_distance for s in during) <= scene.safe_radius
+        assert bar <= 0.01  # as the paper path without a stall (tests/system/test_engine.py)
+    finally:
+        stack.procs["planner"].send_signal(signal.SIGCONT)
+        stack.close()
