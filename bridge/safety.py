@@ -435,12 +435,13 @@ class Guard:
             # stream that resumes after a stall or a ride-through is accepted, and one that lags or leaps is not.
             # The path moves at most peak_velocity from the command's phase to the bridge's: within that
             # bound the rule holds without interpolating the path again (10 µs a command)
-            lag = 0.0 if first else abs(self._clock_t(st, now_ns) - stream_ns / 1e9)
-            if first or off_path + plan.peak_velocity * lag > rules.max_step:
-                here = st.sent_q if first else interpolate(plan.path, plan.phase_at(self._clock_t(st, now_ns)))
-                step = np.abs(q_des - here)
+            if first:
+                step = np.abs(q_des - st.sent_q)
             else:
-                step = stray
+                clock_t = self._clock_t(st, now_ns)
+                lag = abs(clock_t - stream_ns / 1e9)
+                fits = off_path + plan.peak_velocity * lag <= rules.max_step
+                step = stray if fits else np.abs(q_des - interpolate(plan.path, plan.phase_at(clock_t)))
             if step.max() > rules.max_step:
                 j = int(np.argmax(step))
                 name, limit = self.joint_names[j], rules.max_step

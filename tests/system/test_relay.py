@@ -35,12 +35,13 @@ def up(tmp_path):
 
 def _restarted(stack: Stack, name: str) -> None:
     """SIGKILL `up`'s child `name`; wait until up has started it again and its token is back."""
-    pid = stack.pid(name if name != "recorder" else "record")
+    command = "record" if name == "recorder" else name  # `glovebox record` runs the recorder
+    pid = stack.pid(command)
     assert pid is not None, f"no {name} process"
     os.kill(pid, signal.SIGKILL)
     wait_for(lambda: stack.alive.get(name) is False, 10, f"the killed {name}'s token to go")
     wait_for(lambda: stack.alive.get(name), 60, f"the restarted {name}'s token")
-    assert stack.pid(name if name != "recorder" else "record") not in (None, pid)
+    assert stack.pid(command) not in (None, pid)
 
 
 def test_fifty_observers_held_open_keep_no_stack_process_out(up):
