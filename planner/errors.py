@@ -15,3 +15,10 @@ class SceneError(PlannerError):
 
 class PlanningError(PlannerError):
     """A planning request cannot be carried out (a non-finite goal, an unknown option)."""
+
+
+class StartUnsafe(PlanningError):
+    """The start itself is outside the safe circle: the robot would tip before any motion.
+
+    Its message names the ZMP there and the lean at the start that would hold it, if one does.
+    """

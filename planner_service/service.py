@@ -46,8 +46,6 @@ class Activity(enum.StrEnum):
     EXECUTING = "EXECUTING"
 
 
-#: s of solving a reach map may take, so that a map is there soon after the robot stops
-REACH_BUDGET_S = 2.0
 #: a goal waits this long for the bridge's first state before it is refused (s)
 STATE_WAIT_S = 2.0
 #: ms: a stall of the stream longer than this is logged (the shorter ones, jitter, only counted)
@@ -96,6 +94,7 @@ def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner:
         closest=schema.pack(plan.closest if plan.feasible else plan.goal),
         binding=[schema.clip(b.words) for b in plan.binding[:8]],
         plan_ms=plan.ms,
+        question=plan.question,
     )
 
 
@@ -213,8 +212,9 @@ class PlannerService:
         gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
         target = schema.unpack(goal.target, 2, "goal target")
         self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")
-        # the map so far (it is built in this thread, between goals): its routes where the straight path ends short
-        reach = self.reach.result() if self.reach is not None else None
+        # the map (built in this thread, between goals): its routes where the straight path ends short;
+        # the planner finishes it first if it needs a route before the map is done
+        reach = self.reach
         # a stream approved meanwhile waits for this plan's solves: they stop at the next waypoint
         plan = self.planner.plan_goal(
             target,
@@ -243,12 +243,15 @@ class PlannerService:
             self.status(Activity.PREVIEW, f"plan {plan_id} is NOT feasible: {msg.reason}")
 
     def planning_loop(self, stop: threading.Event) -> None:
-        """Goals first, and the reach map one solve at a time between them: a goal never waits for the map."""
+        """Goals first, and between them solvers built ahead and the reach map, one solve or build at a
+        time: a goal never waits for the map."""
         done = None
         while not stop.is_set():
             with self.solving:
-                mapping = self._map_step()
-            if not self.wake.wait(0.0 if mapping else 0.1):
+                # fresh solvers first (the next goal's plan takes them instead of building its own), then
+                # the map; neither while a plan streams, whose sends their GIL-holding builds would delay
+                more = not self._streaming() and (self.planner.problems.prepare() or self._map_step())
+            if not self.wake.wait(0.0 if more else 0.1):
                 continue
             self.wake.clear()
             with self.lock:
@@ -281,7 +284,7 @@ class PlannerService:
             self.reach_sent = False
         if self.reach_sent:
             return False
-        if self.reach.step() and self.reach.seconds < REACH_BUDGET_S:
+        if self.reach.step():
             return True
         self._publish_map(self.reach.result())
         self.reach_sent = True

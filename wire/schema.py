@@ -174,6 +174,9 @@ class Plan(Message):
     closest: Array  # (2,) m, where the bar's centre ends
     binding: Annotated[list[Text], msgspec.Meta(max_length=8)]  # what holds it back, in words, when it ends short
     plan_ms: Annotated[float, msgspec.Meta(ge=0.0)] = 0.0
+    #: SHA-256 of the question the plan answers (planner.planning.question): the same question, the same
+    #: waypoints. The planner's word, for records and replays: the bridge re-derives nothing from it
+    question: Annotated[str, msgspec.Meta(pattern="^([0-9a-f]{64})?$")] = ""
 
 
 class ApproveRequest(Message):

@@ -9,12 +9,13 @@
 
 from planner.nlp import modes
 from planner.nlp.constraints import Constraint, grasp_rows
-from planner.nlp.problem import BALANCES, SOLVERS, STEP_LIMIT, TOL_DUAL, ContactNLP, Options, Terminal
+from planner.nlp.problem import BALANCES, QP_SOLVERS, SOLVERS, STEP_LIMIT, TOL_DUAL, ContactNLP, Options, Terminal
 from planner.nlp.solution import ContactMode, Layout, Params, Solution
 from planner.nlp.start import START_CLEARANCE, initial_configuration
 
 __all__ = [
     "BALANCES",
+    "QP_SOLVERS",
     "SOLVERS",
     "START_CLEARANCE",
     "STEP_LIMIT",

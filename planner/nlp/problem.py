@@ -59,6 +59,7 @@ qualification (it is an MPCC) and SQP's QPs go degenerate on it.
 
 from __future__ import annotations
 
+import copy
 import os
 import sys
 import time
@@ -101,6 +102,18 @@ MASK_FORCE = 1e-2
 MAX_ITER = {True: 30, False: 15}
 SOLVERS = ("sqp", "ipopt")
 BALANCES = ("none", "uniform")
+#: the QP solvers of casadi 3.8's wheels that SQP may take, with the options each runs with here.
+#: qpOASES is the product's (BENCHMARKS.md, QP solvers: the others are slower or reach less on
+#: this NLP, whose Hessian is not convexified); osqp and hpipm refuse its structure.
+QP_SOLVERS = {
+    "qpoases": {"printLevel": "none"},
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+    "daqp": {},
+    "piqp": {},
+    "proxqp": {},
+    "osqp": {"osqp": {"verbose": False}},
+    "hpipm": {},
+}
 
 
 @dataclass(frozen=True)
@@ -131,6 +144,8 @@ class Options:
     controller: str = "equilibrium"
     #: SQP iterations per mode-fixed solve; None: the robot's (MAX_ITER)
     max_iter: int | None = None
+    #: the QP solver SQP takes (QP_SOLVERS)
+    qp: str = "qpoases"
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -139,6 +154,8 @@ class Options:
             raise PlanningError(f"balance must be one of {BALANCES}, got {self.balance!r}")
         if self.controller not in CONTROLLERS:
             raise PlanningError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.qp not in QP_SOLVERS:
+            raise PlanningError(f"qp must be one of {tuple(QP_SOLVERS)}, got {self.qp!r}")
 
 
 @cache
@@ -238,6 +255,10 @@ class ContactNLP:
         self.nlp = {"x": x, "p": p, "f": cost, "g": self.g}
         self._derivatives = None
         self._solver = self._make_solver(options.solver)
+        #: whether `_solver` has solved since it was built: its qpOASES then holds a working set
+        self._used = False
+        #: SQP solvers built ahead (`prepare`), each as new: a fresh one then costs nothing
+        self._spares: list[ca.Function] = []
 
     def _symbols(self) -> _Symbols:
         lay, par = self.layout, self.params_layout
@@ -345,9 +366,32 @@ class ContactNLP:
         return cost
 
     def reset(self) -> None:
-        """A new solver instance: qpOASES hot-starts every QP from the last one it solved, so the
-        next solve is then the one a newly built NLP would make, whatever was solved before."""
-        self._solver = self._make_solver(self.options.solver)
+        """A solver as new, unless this one has not solved since it was built.
+
+        qpOASES hot-starts every QP from the last one it solved, in memory casadi's
+        sqpmethod never renews (its QP solver's memory 0), so the next solve is then the
+        one a newly built NLP would make, whatever was solved before. A spare built by
+        `prepare` is taken first: building costs ~10 ms, about a third of a paper plan.
+        """
+        if self._used:
+            self._solver, self._used = self._fresh(), False
+
+    def prepare(self, spares: int) -> bool:
+        """Build one SQP solver ahead, off the critical path, if fewer than `spares` wait; whether it did."""
+        if self.options.solver != "sqp" or len(self._spares) >= spares:
+            return False
+        self._spares.append(self._make_solver("sqp"))
+        return True
+
+    def instance(self) -> ContactNLP:
+        """The same NLP with a solver of its own: what it solves never changes what this one answers
+        (the reach map is built between goals, and a goal's plan must not depend on how far it got)."""
+        other = copy.copy(self)
+        other._solver, other._used, other._spares = self._make_solver(self.options.solver), False, []
+        return other
+
+    def _fresh(self) -> ca.Function:
+        return self._spares.pop() if self._spares else self._make_solver(self.options.solver)
 
     def _object_error(self, p_des, center):
         """p_o^d − p_o: in the arm plane (planar), or in 3-D at the scene's working height."""
@@ -398,8 +442,8 @@ class ContactNLP:
             return ca.nlpsol("ipopt", "ipopt", self.nlp, {**common, **ipopt})
         opts = {
             **common,
-            "qpsol": "qpoases",
-            "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+            "qpsol": self.options.qp,
+            "qpsol_options": {**QP_SOLVERS[self.options.qp], "error_on_fail": False},
             "hessian_approximation": "exact",
             "convexify_strategy": CONVEXIFY,
             "max_iter": self.options.max_iter or MAX_ITER[self.planar],
@@ -476,6 +520,7 @@ class ContactNLP:
         if multipliers is not None and self.options.solver == "sqp":
             args["lam_x0"], args["lam_g0"] = multipliers
         t0 = time.perf_counter()
+        self._used = True
         if self.options.solver == "sqp":
             # qpOASES reports each infeasible QP on stdout, printLevel "none" or not
             with silenced_stdout():
@@ -492,7 +537,7 @@ class ContactNLP:
         if not stats.get("success", False) and self.options.solver == "sqp":
             # casadi's qpOASES interface hot-starts every QP from the last one and,
             # after a failed QP, keeps failing ("previous QP is not solved"): start afresh
-            self._solver = self._make_solver("sqp")
+            self._solver, self._used = self._fresh(), False
         x = np.asarray(sol["x"]).ravel()
         return Solution(
             x=x,

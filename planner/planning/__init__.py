@@ -6,6 +6,7 @@
 - the settle phase (`settle_phase`) and what holds the bar back (`what_binds`);
 - `ReachMapBuilder`, `ReachMap`, `CellVerdict`: where the bar can be put from here;
 - `closest_point`: the best any motion could do, the benchmark's reference;
+- `Question`, `canonical`: what a plan was asked, as a digest that is the same for the same question;
 - the stream: `segment_times`, `phase_at`, `interpolate`, `stream_phase`, `stream_length`, and `between`.
 """
 
@@ -14,6 +15,7 @@ from planner.planning.binding import what_binds
 from planner.planning.closest import Closest, closest_point
 from planner.planning.planner import MAX_BRIDGES, Planner
 from planner.planning.problems import Problems
+from planner.planning.question import Question, canonical
 from planner.planning.reach import SPACING, CellVerdict, ReachMap, ReachMapBuilder, same_start
 from planner.planning.results import Binding, Phase, Plan, Waypoint, WaypointStatus
 from planner.planning.settle import Settled, settle_phase
@@ -42,12 +44,14 @@ __all__ = [
     "Plan",
     "Planner",
     "Problems",
+    "Question",
     "ReachMap",
     "ReachMapBuilder",
     "Settled",
     "Waypoint",
     "WaypointStatus",
     "between",
+    "canonical",
     "cascade",
     "closest_point",
     "interpolate",

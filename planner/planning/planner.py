@@ -26,13 +26,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from planner.errors import PlanningError
+from planner.errors import PlanningError, StartUnsafe
 from planner.nlp import ContactNLP, Options, Solution, modes
 from planner.physics import ACTIVE_FORCE, Checker, Evaluation, violations
 from planner.planning import cascade
 from planner.planning.binding import what_binds
 from planner.planning.problems import Problems
-from planner.planning.reach import ReachMap
+from planner.planning.question import Question
+from planner.planning.reach import ReachMap, ReachMapBuilder
 from planner.planning.results import Binding, Plan, Waypoint, WaypointStatus
 from planner.planning.settle import settle_phase
 from planner.planning.stream import Gap, between, interpolate
@@ -111,6 +112,8 @@ class Planner:
         t0 = time.perf_counter()
         path = self.scene.path_xy() if path is None else np.asarray(path, float)
         theta = self._start(start)
+        self.problems.reset()  # the same question, the same answer: whatever was solved before
+        self._safe_start(theta, None, path[0] if len(path) else self.scene.object_start)
         begin, warm, out = theta.copy(), None, []
         for k, desired in enumerate(path):
             if cancelled is not None and cancelled():
@@ -121,14 +124,15 @@ class Planner:
                 theta, warm = wp.q, res
         plan = Plan(begin, tuple(out), 0.0, goal=path[-1] if len(path) else None, tolerance=self.scene.goal_tolerance)
         plan = self.bridged(plan, truncate=False)
-        return dataclasses.replace(plan, ms=(time.perf_counter() - t0) * 1e3)
+        question = Question(self.scene, begin, None, path, self.options).digest()
+        return dataclasses.replace(plan, ms=(time.perf_counter() - t0) * 1e3, question=question)
 
     def plan_goal(
         self,
         goal: np.ndarray,
         start: np.ndarray | None = None,
         cancelled: Callable[[], bool] | None = None,
-        reach: ReachMap | None = None,
+        reach: ReachMap | ReachMapBuilder | None = None,
         start_gamma: np.ndarray | None = None,
     ) -> Plan:
         """The supervisor's goal (x, y of the bar's centre, m) from `start` (default: the initial grasp).
@@ -143,21 +147,29 @@ class Planner:
         `reach` is a reach map built from this start, the map's tree of safe steps
         is the other way: its verified steps to the cell the bar got nearest the goal
         in, then the settle phase from there. The nearer of the two is the plan, so
-        a cell the map shows reached is reached. `cancelled()` is asked between waypoints.
+        a cell the map shows reached is reached. A map still being built is finished
+        first: a route from part of a map would make the answer depend on how far the
+        map had got when the goal came. `cancelled()` is asked between waypoints.
         """
         t0 = time.perf_counter()
         goal = np.asarray(goal, float)
         if goal.shape != (2,) or not np.all(np.isfinite(goal)):
             raise PlanningError(f"the goal must be two finite numbers (x, y), got {goal!r}")
         theta = self._start(start)
-        here = self.checker.evaluate(theta, np.zeros(len(self.candidates)), goal).object[:2]
+        self.problems.reset()  # the same question, the same answer: whatever was solved before
+        gamma0 = None if start_gamma is None else np.asarray(start_gamma, float)
+        mapped = reach.start if reach is not None and reach.covers(theta) else None
+        question = Question(self.scene, theta, gamma0, goal, self.options, mapped).digest()
+        here = self._safe_start(theta, gamma0, goal)
         plan = self._toward(theta, goal, self._path(theta, self.scene.path_between(here, goal), cancelled), cancelled)
         if reach is not None and not plan.reached and reach.covers(theta) and not (cancelled is not None and cancelled()):
+            if isinstance(reach, ReachMapBuilder):
+                reach = reach.build()
             routed = self._toward(theta, goal, self._route(reach.route(goal)), cancelled)
             if routed.feasible and routed.final_error < plan.final_error - 1e-4:
                 plan = routed
-        plan = dataclasses.replace(plan, start_gamma=None if start_gamma is None else np.asarray(start_gamma, float))
-        return dataclasses.replace(self.bridged(plan), ms=(time.perf_counter() - t0) * 1e3)
+        plan = dataclasses.replace(plan, start_gamma=gamma0)
+        return dataclasses.replace(self.bridged(plan), ms=(time.perf_counter() - t0) * 1e3, question=question)
 
     def bridged(self, plan: Plan, truncate: bool = True) -> Plan:
         """The plan with its segments' gaps bridged: nowhere between its waypoints does the ZMP leave r_s.
@@ -262,6 +274,32 @@ class Planner:
         if plan.feasible and not plan.reached and last is not None:
             plan = dataclasses.replace(plan, binding=tuple(what_binds(self.problems, goal, *last)))
         return plan
+
+    def _safe_start(self, theta: np.ndarray, gamma: np.ndarray | None, desired: np.ndarray) -> np.ndarray:
+        """(2,) m, where the bar is at the start; StartUnsafe when the start's ZMP (with `gamma`, N, the
+        measured supports, none when None) is outside r_s. No motion from there can be safe: the
+        stream leaves the start with its ZMP. The error names the lean at the start that would hold
+        it (the waypoint NLP with the bar kept where it is), or that none does.
+        """
+        gamma = np.zeros(len(self.candidates)) if gamma is None else gamma
+        ev = self.checker.evaluate(theta, gamma, np.asarray(desired, float))
+        here = ev.object[:2]
+        r_s, margin = self.scene.safe_radius, float(np.linalg.norm(ev.zmp - self.scene.zmp_desired))
+        if margin <= r_s:
+            return here
+        held = "with its supports" if np.any(gamma > ACTIVE_FORCE) else "at rest, leaning on nothing"
+        said = (
+            f"the start is unsafe: {held}, its ZMP is {margin:.4f} m from the centre, outside r_s = {r_s} m "
+            f"(the bar {self.scene.object_mass:g} kg): the robot would tip before it moves; "
+        )
+        wp, _ = self.solve_waypoint(0, theta, here, None)
+        lean = wp.evaluation
+        if wp.solved:
+            on = ", ".join(f"{c.name} {c.gamma:.1f} N" for c in lean.contacts if c.gamma > ACTIVE_FORCE)
+            at = float(np.linalg.norm(lean.zmp - self.scene.zmp_desired))
+            raise StartUnsafe(said + f"a lean at the start holds it ({on}: the ZMP {at:.4f} m): lean there first, then plan")
+        why = wp.reason.split(" | ")[-1].split("; ")[0]  # the last solver's verdict: the rest is its failed rows
+        raise StartUnsafe(said + f"no lean at the start holds it ({why}): lighten the bar (the scene's object.mass)")
 
     def _start(self, start: np.ndarray | None) -> np.ndarray:
         theta = self.q_start.copy() if start is None else np.asarray(start, float)

@@ -11,12 +11,18 @@ Building a NLP costs as much as ~30 SQP solves, and its C derivatives are compil
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 
 from planner.model import Kinematics
 from planner.nlp import Constraint, ContactNLP, Options, grasp_rows
 from planner.physics import Checker
 from planner.world import World
+
+#: fresh SQP solvers kept ready per NLP: a Valkyrie plan that ends at the edge of reach
+#: renews its solver after each of its ~15 failed solves (ContactNLP.solve)
+SPARES = 16
 
 
 class Problems:
@@ -33,15 +39,21 @@ class Problems:
         self.terminals: dict[str, ContactNLP] = {}
         self._arms: tuple[ca.Function, ca.Function] | None = None
 
+    def _built(self) -> list[ContactNLP]:
+        return [nlp for nlp in (self.waypoint, self._fallback, *self.terminals.values()) if nlp is not None]
+
     def reset(self) -> None:
         """Every NLP built so far as if new (`ContactNLP.reset`): the next solve does not depend on those before."""
-        for nlp in (self.waypoint, self._fallback, *self.terminals.values()):
-            if nlp is not None:
-                nlp.reset()
+        for nlp in self._built():
+            nlp.reset()
+
+    def prepare(self, spares: int = SPARES) -> bool:
+        """One solver built ahead (`ContactNLP.prepare`) for the first NLP short of `spares`; whether
+        one was. A caller that waits for a question calls it until False, a goal waiting at most one build."""
+        return any(nlp.prepare(spares) for nlp in self._built())
 
     def _options(self, solver: str) -> Options:
-        o = self.options
-        return Options(solver=solver, balance=o.balance, torque_limits=o.torque_limits, controller=o.controller)
+        return dataclasses.replace(self.options, solver=solver)
 
     def fallback(self) -> ContactNLP:
         """The waypoint NLP in IPOPT (the planner's own when its solver is IPOPT)."""

@@ -22,7 +22,10 @@ the cell nearest the goal, which `Planner.plan_goal` follows when the straight p
 ends short, so that a plan to a cell does what the cell's colour says.
 
 `ReachMapBuilder` is built one solve at a time (`step`), so the planner service can put it
-aside the moment a goal arrives and take it up again after.
+aside the moment a goal arrives and take it up again after. The map is a function of its
+start alone: its solver is its own (`ContactNLP.instance`), so the goals planned between its
+steps change nothing in it, and its budget is a number of solves, not of seconds, so a
+slower machine or a busier hour builds the same map.
 """
 
 from __future__ import annotations
@@ -44,6 +47,9 @@ SPACING = 0.05
 #: rad: a map built from a configuration is the map of any within this of it in every joint
 #: (the planner service builds it again when the robot moves farther)
 SAME_START_RAD = 5e-3
+#: terminal solves a map may take: a whole map from the start takes 363 on the paper scene, 194 on
+#: Valkyrie (ReachMapBuilder(...).build().solves); a bound in solves, never in seconds, keeps it one map
+MAX_SOLVES = 600
 
 
 class CellVerdict(enum.IntEnum):
@@ -137,7 +143,7 @@ class ReachMapBuilder:
     def __init__(self, problems: Problems, q: np.ndarray, gamma: np.ndarray, spacing: float = SPACING):
         self.problems, self.spacing = problems, spacing
         self.start = np.asarray(q, float)
-        self.nlp = problems.terminal("sqp")
+        self.nlp = problems.terminal("sqp").instance()
         centre, radius, y_min = area(problems)
         ev = problems.checker.evaluate(self.start, gamma, np.zeros(2))
         bar = ev.object[:2]
@@ -170,7 +176,10 @@ class ReachMapBuilder:
         return not self.queue and self.sweep is not None and not self.sweep
 
     def step(self) -> bool:
-        """One terminal solve (or none, when the next cell needs none); False when the map is done."""
+        """One terminal solve (or none, when the next cell needs none); False when the map is done
+        or has taken its MAX_SOLVES."""
+        if self.solves >= MAX_SOLVES:
+            return False
         t0 = time.perf_counter()
         try:
             return self._step()
@@ -205,9 +214,9 @@ class ReachMapBuilder:
                     return True
         return False
 
-    def build(self, budget_s: float = 2.0) -> ReachMap:
-        """Every step, within budget_s of solving; the map as far as it got."""
-        while self.seconds < budget_s and self.step():
+    def build(self) -> ReachMap:
+        """Every step that is left: the finished map."""
+        while self.step():
             pass
         return self.result()
 

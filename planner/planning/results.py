@@ -112,6 +112,8 @@ class Plan:
         binding: what holds the bar back when it ends short (plan_goal only).
         settle_reason: why the settle phase stopped, in words ("" without one).
         start_gamma: (k,) N, the support at the start, as measured (None: none).
+        question: the SHA-256 of the question it answers (planner.planning.question): the same
+            digest, the same plan, bit for bit.
     """
 
     start: np.ndarray
@@ -122,6 +124,7 @@ class Plan:
     binding: tuple[Binding, ...] = ()
     settle_reason: str = ""
     start_gamma: np.ndarray | None = None
+    question: str = ""
 
     @property
     def points(self) -> tuple[np.ndarray, np.ndarray]:

@@ -71,6 +71,8 @@ def plan_document(world: World, options: Options, plan: Plan) -> dict:
     weights = scene.weights
     return {
         "scene": scene.name,
+        # the SHA-256 of the question this plan answers (planner.planning.question): the same digest, the same plan
+        "question": plan.question,
         "urdf": assets.shown(robot.urdf),
         "robot": assets.shown(robot.description or robot.urdf),
         "solver": options.solver,

@@ -142,3 +142,57 @@ def test_cli_writes_plan_and_figures(tmp_path, capsys):
 def test_cli_bad_scene_is_a_clear_error(tmp_path, capsys):
     assert main(["plan", "--scene", "missing", "--out", str(tmp_path)]) == 2
     assert "known scenes" in capsys.readouterr().err
+
+
+def _heavier(tmp_path, mass: float):
+    """The paper scene with a heavier bar, as a scene file the CLI can read too."""
+    from assets import SCENES
+
+    text = (SCENES / "paper.toml").read_text()
+    assert "\nmass = 12.0 " in text
+    path = tmp_path / f"heavy{mass:g}.toml"
+    path.write_text(text.replace("\nmass = 12.0 ", f"\nmass = {mass} "))
+    return path
+
+
+def _rest_zmp(world) -> float:
+    """m from the centre: the ZMP of the start at rest, from the forces alone, without the planner's
+    statics. Leaning on nothing, the robot feels its weight at its centre of mass and −h_o (the scene's
+    drive force less the bar's weight) at the bar, the palms' midpoint from Pinocchio; the floor's
+    reaction has no moment about the ZMP: p = Σ (r_xy F_z − r_z F_xy) / Σ F_z."""
+    robot, scene = world.robot, world.scene
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, world.q_start)
+    bar = np.mean([data.oMf[robot.model.getFrameId(arm.palm)].translation for arm in scene.arms], axis=0)
+    com = robot.com(robot.model.createData(), world.q_start)
+    forces = [(com, robot.mass * np.asarray(scene.gravity)), (bar, -scene.wrench_for(scene.object_mass)[:3])]
+    fz = sum(f[2] for _, f in forces)
+    zmp = sum(r[:2] * f[2] - r[2] * f[:2] for r, f in forces) / fz
+    return float(np.linalg.norm(zmp - np.asarray(scene.zmp_desired)[:2]))
+
+
+@pytest.mark.parametrize("mass, lean", [(24.0, True), (250.0, False)])
+def test_a_start_outside_the_safe_circle_is_refused_with_the_lean_it_needs(tmp_path, capsys, mass, lean):
+    from planner.errors import StartUnsafe
+    from planner.world import load_world
+
+    path = _heavier(tmp_path, mass)
+    world = load_world(path)
+    at_rest = _rest_zmp(world)
+    assert at_rest > world.scene.safe_radius  # the case itself: the start tips before any lean
+    planner = Planner(world)
+    for ask in (lambda: planner.plan(), lambda: planner.plan_goal(world.scene.object_start + [0.1, 0.2])):
+        with pytest.raises(StartUnsafe) as err:
+            ask()
+        said = str(err.value)
+        assert "\n" not in said
+        assert f"its ZMP is {at_rest:.4f} m from the centre" in said
+        if lean:  # the lean the paper's path itself takes first: both inner edges
+            assert "a lean at the start holds it (left_arm/left_port.right_edge" in said
+            assert "right_arm/right_port.left_edge" in said
+        else:
+            assert "no lean at the start holds it" in said and "lighten the bar" in said
+    assert main(["plan", "--scene", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the start is unsafe" in err[0]
+    assert not (tmp_path / "out" / "plan.json").exists()  # no plan of copies to misread

@@ -11,7 +11,7 @@ from tests.planners import fresh
 def rmap(paper_planner):
     planner = fresh(paper_planner)
     planner.plan_goal(planner.scene.object_start + [0.0, 0.1])  # the terminal NLP, built
-    return ReachMapBuilder(planner.problems, planner.q_start, np.zeros(len(planner.candidates))).build(budget_s=60.0)
+    return ReachMapBuilder(planner.problems, planner.q_start, np.zeros(len(planner.candidates))).build()
 
 
 def test_the_bars_own_cell_and_its_surroundings_are_reached(rmap, planner):
