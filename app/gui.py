@@ -515,6 +515,9 @@ class Gui:
             self.server.flush()
             time.sleep(BATCH_GAP_S)
             with self.server.atomic():
+                adopted = self.sup.take_adopted()
+                if adopted is not None:  # the present's goal, which no drag here set
+                    self.gizmo.position = (*adopted, self.arm_z)
                 self.goal_mark.color = self.sup.goal_color()
                 self._live()
                 self._preview_scene()

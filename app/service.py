@@ -30,6 +30,9 @@ from wire.session import encoding, open_session, payload
 
 REFRESH_HZ = 25.0
 APPROVE_TIMEOUT_S = 2.0
+#: s the app waits at its start for the planner's answer (planner_service: the present); none comes at
+#: once when no planner is up, and what the planner puts later arrives on the subscribers
+PRESENT_TIMEOUT_S = 2.0
 
 
 class ZenohActions:
@@ -108,6 +111,18 @@ class App:
         if self.sup.on_plan(plan, schema.digest(payload)):
             self.dirty.set()
 
+    def _ask_present(self, session: zenoh.Session) -> None:
+        """The reach map and the preview the planner last put, asked once, after the subscribers are declared
+        (so nothing put meanwhile is missed; a map that comes both ways is the same map_id, drawn once)."""
+        for key, store in (
+            (self.keys.reach, self._store(schema.ReachMap, lambda m, _: self.sup.on_reach(m))),
+            (self.keys.plan, self._store(schema.Plan, self._on_plan)),
+        ):
+            for reply in session.get(key, timeout=PRESENT_TIMEOUT_S):
+                if reply.ok is not None:
+                    store(reply.ok)
+        self.dirty.set()
+
     def _alive(self, sample: zenoh.Sample) -> None:
         self.sup.on_alive(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
 
@@ -130,6 +145,7 @@ class App:
             declare(session.declare_subscriber(k.status, self._store(schema.Status, lambda m, _: self.sup.on_status(m))))
             declare(session.declare_subscriber(k.reach, self._store(schema.ReachMap, lambda m, _: self.sup.on_reach(m))))
             declare(session.liveliness().declare_subscriber(k.alive_all, self._alive, history=True))
+            self._ask_present(session)
             declare(session.liveliness().declare_token(k.alive("app")))
             print(f"app: GUI at http://{self.cfg.host}:{self.cfg.port}", flush=True)
             # on a fixed schedule, so a refresh's own time does not lower the rate; a new

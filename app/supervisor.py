@@ -268,6 +268,7 @@ class Supervisor:
         self.seq_warning: SeqWarning | None = None
         self.goal_id = 0
         self.goal: np.ndarray | None = None
+        self.adopted: np.ndarray | None = None  # a goal this app did not send, taken with its preview (on_plan)
         self.planning = False
         self.preview: Preview | None = None
         self.approved_id = ""  # a preview is approved once; after that it is history
@@ -439,13 +440,29 @@ class Supervisor:
             return True, "replan"
 
     def on_plan(self, plan: schema.Plan, digest: str = "") -> bool:
-        """Take a preview (with the digest of its bytes) if it is for the current goal; older ones are dropped."""
+        """Take a preview (with the digest of its bytes) if it is for the current goal; older ones are dropped.
+
+        Before this app has a goal of its own (it started, or was restarted, after the goal
+        was sent) the preview is the present: its goal becomes the current goal, the next
+        one this app sends is numbered after it, and the gizmo goes to it (`adopted`).
+        """
         with self.lock:
-            if plan.goal_id != self.goal_id:
+            adopt = self.goal is None and not self.planning
+            if not adopt and plan.goal_id != self.goal_id:
                 return False
-            self.preview = Preview.of(plan, self.n, self.k, digest)
+            preview = Preview.of(plan, self.n, self.k, digest)  # first: a plan that does not decode changes nothing
+            if adopt:
+                goal = schema.unpack(plan.goal, 2, "plan goal")
+                self.goal_id, self.goal, self.adopted = plan.goal_id, goal, goal
+            self.preview = preview
             self.planning = False
             return True
+
+    def take_adopted(self) -> np.ndarray | None:
+        """(2,) m: the goal of a preview taken as the present since the last call (the gizmo goes there), or None."""
+        with self.lock:
+            goal, self.adopted = self.adopted, None
+            return goal
 
     def approve_check(self, client: str) -> tuple[bool, str]:
         """May this browser approve now? (enabled state of the button, and the server's own check)"""

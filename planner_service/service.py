@@ -10,6 +10,22 @@
 
 The planning and the stream run on their own threads; the Zenoh callbacks only
 store what arrived and wake them.
+
+The present, for a late joiner: the planner keeps the bytes it last put on `reach` and
+on `plan` (while that preview is not approved yet) and answers a query on those keys
+with them, so an app that starts (or is restarted) after them asks once and shows what a
+running app shows. A queryable, and not the two alternatives:
+- Zenoh's advanced publisher with a cache (zenoh.ext, eclipse-zenoh 1.10.2): under the
+  router's access control a late advanced subscriber got nothing (tried here): its
+  history queries and liveliness go to `<key>/@adv/pub/...`, verbatim chunks that
+  `<prefix>/**` does not match, so it needs new rights for both roles on keys that name
+  the publisher's zid (chosen by the peer, not authenticated), and timestamping on every
+  session.
+- A re-publish when the app's liveliness token appears: it sends the same bytes again
+  to every subscriber, the bridge included, which takes a plan it sees again as newly
+  received (its clock offset to the planner, wire-level), and the recorder records it twice.
+A reply goes to the asker alone; the bridge neither asks nor sees it. Only the app may
+ask (wire.access), and the answer is bytes already sent, under the key's size limit.
 """
 
 from __future__ import annotations
@@ -52,6 +68,8 @@ REACH_BUDGET_S = 2.0
 STATE_WAIT_S = 2.0
 #: ms: a stall of the stream longer than this is logged (the shorter ones, jitter, only counted)
 STALL_SAID_MS = 5.0
+#: the keys whose last put the planner answers a query with (wire.access.ANSWERS), and their messages
+PRESENT: dict[str, type[schema.Message]] = {"reach": schema.ReachMap, "plan": schema.Plan}
 
 
 def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
@@ -126,6 +144,8 @@ class PlannerService:
         self.reach: ReachMapBuilder | None = None  # the map being built, or the last one
         self.reach_sent = False
         self.map_id = 0
+        #: the bytes last put on `reach` and `plan`, by key name: the answer to a late joiner's query
+        self.present: dict[str, bytes] = {}
 
     # -- callbacks: they store and wake; none raises into Zenoh ------------------
     @survives
@@ -184,6 +204,15 @@ class PlannerService:
         if not self.bridge_alive:
             self.stop_stream("the bridge's liveliness was lost: streaming stopped")
 
+    @survives
+    def on_present(self, query: zenoh.Query) -> None:
+        """A query on `reach` or `plan` (the app's, at its start): the last put there, as it went out; no reply without one."""
+        name = str(query.key_expr).rsplit("/", 1)[-1]
+        data = self.present.get(name)
+        with query:
+            if data is not None:
+                query.reply(getattr(self.keys, name), data, encoding=encoding(PRESENT[name]))
+
     # -- status ----------------------------------------------------------------
     def status(self, state: Activity, text: str) -> None:
         self.activity = state
@@ -233,6 +262,7 @@ class PlannerService:
         msg = preview(plan_id, goal.goal_id, plan, gamma0, self.planner, self.cfg)
         payload = schema.encode(msg)
         self.latest = (msg, schema.digest(payload), plan, gamma0)
+        self.present["plan"] = payload
         self.plan_pub.put(payload)
         n, ms = len(plan.waypoints), plan.ms
         if msg.feasible and plan.reached:
@@ -300,12 +330,15 @@ class PlannerService:
             goal_tolerance=self.scene.goal_tolerance,
             seconds=m.seconds,
         )
-        self.reach_pub.put(schema.encode(msg))
+        data = schema.encode(msg)
+        self.present["reach"] = data
+        self.reach_pub.put(data)
         c = m.counts()
         self.log(f"reach map {self.map_id}: {c['reached']} cells reached, {c['short']} short, in {m.seconds:.2f} s")
 
     # -- streaming -----------------------------------------------------------------
     def start_stream(self, msg: schema.Plan, digest: str, plan: Plan, gamma0: np.ndarray) -> None:
+        self.present.pop("plan", None)  # approved: no longer a preview to show a late joiner
         self.stop_stream("")
         self.stream_stop = threading.Event()
         self.streaming = threading.Thread(target=self.stream, args=(msg, plan, gamma0, self.stream_stop), daemon=True)
@@ -405,6 +438,8 @@ class PlannerService:
             declare(session.declare_subscriber(k.approved, self.on_approved))
             declare(session.declare_subscriber(k.abort, self.on_abort))
             declare(session.liveliness().declare_subscriber(k.alive_all, self.on_alive, history=True))
+            for name in PRESENT:
+                declare(session.declare_queryable(getattr(k, name), self.on_present, complete=True))
             declare(session.liveliness().declare_token(k.alive("planner")))
             worker = threading.Thread(target=self.planning_loop, args=(stop,), daemon=True)
             worker.start()

@@ -3,13 +3,18 @@
 The router (the bridge's session) checks every client by its certificate's common
 name (wire.pki), default deny:
 
-| role     | may put                        | may query | may hold liveliness | may subscribe |
-|----------|--------------------------------|-----------|---------------------|---------------|
-| planner  | plan, cmd, status, reach       | —         | alive/planner       | everything    |
-| app      | goal, reset, status            | approve   | alive/app           | everything    |
-| recorder | status                         | —         | alive/recorder      | everything    |
-| relay    | —                              | —         | —                   | everything    |
-| every role | abort                        |           |                     |               |
+| role     | may put                        | may query            | may answer  | may hold liveliness | may subscribe |
+|----------|--------------------------------|----------------------|-------------|---------------------|---------------|
+| planner  | plan, cmd, status, reach       | —                    | reach, plan | alive/planner       | everything    |
+| app      | goal, reset, status            | approve, reach, plan | —           | alive/app           | everything    |
+| recorder | status                         | —                    | —           | alive/recorder      | everything    |
+| relay    | —                              | —                    | —           | —                   | everything    |
+| every role | abort                        |                      |             |                     |               |
+
+"May answer" is a queryable and its replies: the planner answers what it last put on
+`reach` and `plan` (the present, for an app that starts after it: planner_service), and
+only the app may ask. The bridge never asks, so these give no client anything new to
+tell it; an observer or the recorder asks and gets no reply.
 
 Observers never reach the router: their certificates are of a CA of their own, which the
 router does not trust (wire.pki), so none of them can take one of its MAX_SESSIONS from the
@@ -43,7 +48,9 @@ PUTS: dict[str, tuple[str, ...]] = {
     "relay": (),
 }
 #: what each client role may query
-QUERIES: dict[str, tuple[str, ...]] = {"app": ("approve",)}
+QUERIES: dict[str, tuple[str, ...]] = {"app": ("approve", "reach", "plan")}
+#: what each client role may answer (a queryable, and its replies): the keys whose last put it keeps
+ANSWERS: dict[str, tuple[str, ...]] = {"planner": ("reach", "plan")}
 #: what every role may put: stopping is never gated
 EVERY_ROLE_PUTS = ("abort",)
 #: the roles that hold a liveliness token of their own name
@@ -68,6 +75,11 @@ def may_query(role: str, key: str) -> bool:
     return key in QUERIES.get(role, ())
 
 
+def may_answer(role: str, key: str) -> bool:
+    """Whether the ACL lets `role` declare a queryable on `key`, be asked there, and reply."""
+    return key in ANSWERS.get(role, ())
+
+
 def access_control(keys: Keys) -> dict:
     """The router's `access_control` section."""
     rules = _reading(keys)
@@ -78,6 +90,11 @@ def access_control(keys: Keys) -> dict:
             own.append(_rule(f"{role}_put", "ingress", ["put"], [getattr(keys, k) for k in PUTS[role]]))
         if QUERIES.get(role):
             own.append(_rule(f"{role}_query", "ingress", ["query"], [getattr(keys, k) for k in QUERIES[role]]))
+        if ANSWERS.get(role):
+            answered = [getattr(keys, k) for k in ANSWERS[role]]
+            own.append(_rule(f"{role}_answer", "ingress", ["declare_queryable", "reply"], answered))
+            # the queries reach it: egress query is granted nowhere else (read_out has none)
+            own.append(_rule(f"{role}_asked", "egress", ["query"], answered))
         if role in ALIVE:
             own.append(_rule(f"{role}_alive", "ingress", ["liveliness_token"], [keys.alive(role)]))
         rules += own

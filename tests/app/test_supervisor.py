@@ -279,3 +279,25 @@ def test_a_constant_value_gets_a_sensible_plot_range():
     assert f_hi - f_lo >= 10.0 - eps and f_lo >= 0.0
     assert t_hi - t_lo >= 10.0 - eps and t_lo <= 19.29 <= t_hi
     assert z_hi - z_lo >= 0.05 - eps and z_lo <= 0.1 <= z_hi
+
+
+def test_a_preview_before_this_apps_first_goal_is_the_present_and_the_next_goal_follows_it():
+    """An app started (or restarted) after a goal was planned shows that preview, and numbers its own goals after it."""
+    s = _sup()
+    s.connected("1")
+    s.on_state(_state())
+    assert s.on_plan(_plan(7))  # goal 7 was sent before this app started
+    assert s.goal_id == 7 and s.view() == View.PREVIEW and s.approve_check("1") == (True, "approve plan p7")
+    np.testing.assert_array_equal(s.take_adopted(), [0.0, 1.0])  # the gizmo goes to its goal, once
+    assert s.take_adopted() is None
+    assert not s.on_plan(_plan(6))  # from here only the current goal's previews count
+    assert s.release_goal("1", [0, 1.1]).goal_id == 8
+    assert not s.on_plan(_plan(7)) and s.preview is None
+    assert s.on_plan(_plan(8)) and s.take_adopted() is None  # its own goal: nothing adopted
+
+
+def test_a_preview_while_this_app_plans_its_own_goal_is_not_adopted():
+    s = _sup()
+    s.connected("1")
+    s.release_goal("1", [0, 1])  # goal 1, being planned
+    assert not s.on_plan(_plan(5)) and s.goal_id == 1 and s.take_adopted() is None

@@ -30,6 +30,30 @@ def test_each_role_may_put_what_the_table_says_and_nothing_else(role):
     assert access.may_query(role, "approve") == (role == "app")
 
 
+# the present for a late joiner (planner_service): the planner answers on reach and plan, and only the app asks
+ANSWERS = {"planner": {"reach", "plan"}}
+QUERIES = {"app": {"approve", "reach", "plan"}}
+
+
+@pytest.mark.parametrize("role", sorted(TABLE))
+def test_only_the_planner_answers_and_only_the_app_asks(role):
+    assert {k for k in MESSAGES if access.may_answer(role, k)} == ANSWERS.get(role, set())
+    assert {k for k in MESSAGES if access.may_query(role, k)} == QUERIES.get(role, set())
+
+
+def test_the_answers_rules_are_the_planners_alone_and_name_no_key_of_the_bridge():
+    acl = access.access_control(KEYS)
+    for role in access.CLIENT_ROLES:
+        rules = _rules_of(acl, role)
+
+        def granted(flow: str, message: str, rules=rules) -> set[str]:
+            return {k for r in rules if r["flows"] == [flow] and message in r["messages"] for k in r["key_exprs"]}
+
+        mine = {getattr(KEYS, k) for k in ANSWERS.get(role, ())}
+        assert granted("ingress", "declare_queryable") == granted("ingress", "reply") == mine, role
+        assert granted("egress", "query") == mine, role  # queries reach the planner alone
+
+
 def _rules_of(acl: dict, role: str) -> list[dict]:
     ids = {r for p in acl["policies"] if role in p["subjects"] for r in p["rules"]}
     return [r for r in acl["rules"] if r["id"] in ids]
