@@ -63,6 +63,12 @@ def _page(browser, url: str, frames: list):
     return page
 
 
+def _until(page, condition, timeout: float, what: str):
+    """wait_for, inside Playwright: its sync API hands the page's events (the frames) over only
+    during its own calls, so each poll waits in one, and a frame is stamped within ~10 ms of its arrival."""
+    return wait_for(lambda: (page.wait_for_timeout(10), condition())[1], timeout, what)
+
+
 def _shown(frames: list, since: float = 0.0) -> float | None:
     """When the page first received a reach-map mesh at or after `since` (monotonic s), or None."""
     return next((t for t, m in list(frames) if t >= since and REACH_MESH in m), None)
@@ -78,8 +84,8 @@ def test_an_app_started_after_the_planner_shows_its_map(late, chromium):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium, headless=True, args=FLAGS)
         try:
-            _page(browser, new_login(stack.home, port, "alice"), frames)
-            wait_for(lambda: _shown(frames), 10, "the reach map's meshes in the page")
+            page = _page(browser, new_login(stack.home, port, "alice"), frames)
+            _until(page, lambda: _shown(frames), 10, "the reach map's meshes in the page")
         finally:
             browser.close()
     assert len(stack.maps) == 1 and stack.maps[0][1].map_id == first.map_id  # still map 1: no put came meanwhile
@@ -125,17 +131,17 @@ def test_an_app_restarted_by_up_shows_the_current_map_within_2_s(tmp_path, chrom
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium, headless=True, args=FLAGS)
             try:
-                _page(browser, up_login(stack.logs["up"]), frames)
-                wait_for(lambda: _shown(frames), 10, "the reach map in the page before the restart")
+                page = _page(browser, up_login(stack.logs["up"]), frames)
+                _until(page, lambda: _shown(frames), 10, "the reach map in the page before the restart")
                 pid = stack.pid("app")
                 killed = time.monotonic()
                 os.kill(pid, signal.SIGKILL)
-                wait_for(lambda: not stack.alive.get("app"), 10, "the app's token to go")
-                back = wait_for(lambda: stack.alive.get("app") and time.monotonic(), 60, "up to start the app again")
-                shown = wait_for(lambda: _shown(frames, since=back), 10 + RESTART_MAP_S, "the map in the page again")
+                _until(page, lambda: not stack.alive.get("app"), 10, "the app's token to go")
+                back = _until(page, lambda: stack.alive.get("app") and time.monotonic(), 60, "up to start the app again")
+                shown = _until(page, lambda: _shown(frames, since=back), 10 + RESTART_MAP_S, "the map in the page again")
             finally:
                 browser.close()
-        print(f"app killed -> token back {back - killed:.2f} s; token back -> map in the page {shown - back:.2f} s")
+        print(f"app killed -> token back {back - killed:.2f} s, -> map in the page {shown - killed:.2f} s; token back -> map {shown - back:.2f} s")
         assert "app started again" in stack.log("up")
         assert len(stack.maps) == 1  # the map in the page is map 1, from the planner's answer: no put came meanwhile
         assert shown - back <= RESTART_MAP_S, f"the map reached the page {shown - back:.2f} s after the app was back"
