@@ -11,7 +11,8 @@ The API (the command line and the app call these; nothing else):
     users.session(cookie) -> Login | None  # the live session a cookie value names
     login_url(base_url, token) -> str      # "http://127.0.0.1:8080/login?token=<token>"
     first_supervisor(home, base_url) -> str | None
-        # when there are no users yet: the user "supervisor" (a supervisor), and its login URL
+        # a fresh one-time login URL for the first supervisor, at every `glovebox up`; on the first
+        # run (no users yet) the user "supervisor" is made for it; None when no supervisor is left
 
 Every error is a UserError or a LoginError (app.errors), its message saying what to fix.
 
@@ -200,14 +201,18 @@ class Users:
         f = self._read()
         return [User(name, rec.role) for name, rec in sorted(f.users.items())]
 
-    def first(self, name: str = FIRST, role: Role = Role.SUPERVISOR) -> str | None:
-        """A user and its token when there are no users at all; None otherwise. Under the lock:
-        two `glovebox up` started at once make one first user."""
+    def first_token(self) -> tuple[str, str] | None:
+        """(name, a new one-time token) of the first supervisor: the earliest made, or FIRST, made now when
+        there are no users at all; None when every user is an observer. Under the lock: two `glovebox up`
+        started at once make one first user."""
         with self._change() as f:
-            if f.users:
+            if not f.users:
+                f.users[FIRST] = _UserRecord(role=Role.SUPERVISOR, created_ns=self.clock())
+            supervisors = sorted((rec.created_ns, name) for name, rec in f.users.items() if rec.role is Role.SUPERVISOR)
+            if not supervisors:
                 return None
-            f.users[check_name(name)] = _UserRecord(role=role, created_ns=self.clock())
-            return self._issue(f, name)
+            name = supervisors[0][1]
+            return name, self._issue(f, name)
 
     # -- logins ----------------------------------------------------------------------
     def redeem(self, token: str) -> tuple[str, Login]:
@@ -327,6 +332,8 @@ def login_url(base_url: str, token: str) -> str:
 
 
 def first_supervisor(home: Path, base_url: str) -> str | None:
-    """On first run (no users in `home`): the supervisor FIRST, and its login URL; None once there are users."""
-    token = Users(home).first()
-    return None if token is None else login_url(base_url, token)
+    """A fresh one-time login URL for the first supervisor in `home` (on first run, FIRST, made now), as
+    Jupyter prints its token at every start; None when there is no supervisor. Whoever reads the
+    terminal this goes to may run `glovebox users login` anyway: it gives them nothing new."""
+    made = Users(home).first_token()
+    return None if made is None else login_url(base_url, made[1])

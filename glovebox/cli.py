@@ -444,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="plain tcp, no certificates, no access control: anyone who reaches the router commands the robot",
     )
-    _gui_args(p, host=False)
+    _gui_args(p)
     p.add_argument("--no-record", action="store_true", help="do not record the session")
     p.add_argument(
         "--recordings", default=str(RecordConfig.out), help="directory for the session's MCAP file (default %(default)s)"

@@ -13,10 +13,15 @@ one of the router's sessions from the stack's own processes.
   operator knowing.
 - Ctrl-C or SIGTERM stops every child within STOP_S, by SIGTERM and then SIGKILL,
   so nothing is left running.
+- Every start prints a fresh one-time login link for the first supervisor (made on the
+  first run), as Jupyter prints its token: whoever reads this terminal could run
+  `glovebox users login` anyway. Only with the GUI on loopback: with --host beyond it the
+  link would cross the network in clear HTTP, so none is made or printed (`login_line`).
 """
 
 from __future__ import annotations
 
+import ipaddress
 import signal
 import socket
 import subprocess
@@ -61,6 +66,41 @@ def _wait_listening(endpoint: str, proc: subprocess.Popen, timeout: float) -> No
     raise UpError(f"the bridge's router on {endpoint} was not up after {timeout:.0f} s")
 
 
+def loopback(host: str) -> bool:
+    """Whether the GUI's --host is this machine alone: 127.0.0.0/8, ::1 or localhost."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:  # a DNS name: it may resolve anywhere
+        return False
+
+
+def _netloc(host: str, port: int) -> str:
+    """host:port, an IPv6 address in brackets."""
+    return f"[{host.strip('[]')}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def login_line(host: str, port: int) -> str:
+    """What `up` prints at its start for logging in: a fresh one-time link for the first supervisor
+    on loopback; beyond it, no link (none is even made) and the supported way instead."""
+    if not loopback(host):
+        return (
+            f"glovebox up: the GUI is on {host}, beyond loopback: no login link is printed (it would cross the "
+            "network in clear HTTP). Serve it through a TLS proxy and make links with "
+            "`glovebox users login NAME --url https://…` (README, Logins)"
+        )
+    from app.users import first_supervisor
+
+    url = first_supervisor(home(), f"http://{_netloc(host, port)}")
+    if url is None:
+        return "glovebox up: no supervisor to log in as; add one: glovebox users add NAME --role supervisor"
+    return (
+        f"glovebox: log in at {url}\n"
+        "glovebox up: a one-time link, new at every start; more users: glovebox users add NAME --role supervisor|observer"
+    )
+
+
 def stop_all(procs: dict[str, subprocess.Popen]) -> None:
     for p in procs.values():
         if p.poll() is None:
@@ -77,7 +117,7 @@ def stop_all(procs: dict[str, subprocess.Popen]) -> None:
 def up(args) -> int:
     router = args.router or (INSECURE_ROUTER if args.insecure else ROUTER)
     check_free(router)
-    check_free(f"tcp/127.0.0.1:{args.port}")
+    check_free(f"tcp/{_netloc(args.host, args.port)}")
     if not args.insecure:
         check_free(args.relay)
     if not args.insecure:
@@ -101,7 +141,8 @@ def up(args) -> int:
     bridge += _forward(args, [*bridge_flags, "let_cpus_sleep"])
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", router, *secure]
     planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])
-    app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", router, "--port", str(args.port), *secure]
+    app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", router, *secure]
+    app += ["--host", args.host, "--port", str(args.port)]
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -123,14 +164,7 @@ def up(args) -> int:
 
         relayed = "" if args.insecure else f", observers' relay on {args.relay}"
         print(f"glovebox up: bridge (router {router}), planner and app running{relayed}; prefix {args.prefix}", flush=True)
-        from app.users import first_supervisor
-
-        url = first_supervisor(home(), f"http://127.0.0.1:{args.port}")  # the first run's user, as Jupyter's token
-        if url is not None:
-            print(f"glovebox: log in at {url}", flush=True)
-            print("glovebox up: a one-time link; more users: glovebox users add NAME --role supervisor|observer", flush=True)
-        else:
-            print(f"glovebox up: open http://127.0.0.1:{args.port} (log in with a link from `glovebox users`)", flush=True)
+        print(login_line(args.host, args.port), flush=True)
         print("glovebox up: Ctrl-C stops everything", flush=True)
         while not stop.wait(0.1):
             if procs["bridge"].poll() is not None:

@@ -149,15 +149,34 @@ def test_bad_roles_and_taken_names_are_refused(users):
     assert users.list() == [User("alice.b-c_d@site", Role.OBSERVER)]
 
 
-def test_the_first_supervisor_is_made_once(tmp_path):
-    home = tmp_path / "home"
-    home.mkdir(mode=0o700)
-    url = first_supervisor(home, "http://127.0.0.1:8080")
+def _token(url: str) -> str:
     u = urlsplit(url)
     assert (u.scheme, u.netloc, u.path) == ("http", "127.0.0.1:8080", "/login")
     (token,) = parse_qs(u.query)["token"]
-    assert first_supervisor(home, "http://127.0.0.1:8080") is None
-    assert Users(home).redeem(token)[1].user == User("supervisor", Role.SUPERVISOR)
+    return token
+
+
+def test_the_first_supervisor_is_made_once_and_gets_a_fresh_link_at_every_start(tmp_path):
+    home = tmp_path / "home"
+    home.mkdir(mode=0o700)
+    first = _token(first_supervisor(home, "http://127.0.0.1:8080"))
+    again = _token(first_supervisor(home, "http://127.0.0.1:8080"))  # the next `glovebox up`
+    assert again != first and Users(home).list() == [User("supervisor", Role.SUPERVISOR)]
+    assert Users(home).redeem(again)[1].user == User("supervisor", Role.SUPERVISOR)
+    assert Users(home).redeem(first)[1].user.name == "supervisor"  # each link works once, within its 24 h
+
+
+def test_the_first_supervisor_is_the_earliest_made_and_no_observer_gets_a_link(users, clock):
+    users.add("olive", "observer")
+    assert users.first_token() is None  # observers only: nobody to print a link for, and none is made
+    clock.advance(1.0)
+    users.add("zoe", "supervisor")
+    clock.advance(1.0)
+    users.add("alice", "supervisor")
+    name, token = users.first_token()
+    assert name == "zoe" and users.redeem(token)[1].user == User("zoe", Role.SUPERVISOR)
+    users.remove("zoe")
+    assert users.first_token()[0] == "alice"
 
 
 def test_login_urls(users):

@@ -141,7 +141,7 @@ def test_an_app_restarted_by_up_shows_the_current_map_within_2_s(tmp_path, chrom
                 shown = _until(page, lambda: _shown(frames, since=back), 10 + RESTART_MAP_S, "the map in the page again")
             finally:
                 browser.close()
-        print(f"app killed -> token back {back - killed:.2f} s, -> map in the page {shown - killed:.2f} s; token back -> map {shown - back:.2f} s")
+        print(f"app killed -> its token back {back - killed:.2f} s -> the map in the page {shown - killed:.2f} s")
         assert "app started again" in stack.log("up")
         assert len(stack.maps) == 1  # the map in the page is map 1, from the planner's answer: no put came meanwhile
         assert shown - back <= RESTART_MAP_S, f"the map reached the page {shown - back:.2f} s after the app was back"

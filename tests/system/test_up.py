@@ -9,7 +9,10 @@ import time
 import uuid
 from pathlib import Path
 
-from glovebox.harness import REPO, free_port, try_open, wait_for
+import pytest
+
+from glovebox.harness import FLAGS, REPO, VIEW, NoBrowser, Stack, free_port, log_in, try_open, up_login, wait_for
+from glovebox.harness import chromium as find_chromium
 from wire.keys import Keys
 
 
@@ -102,3 +105,38 @@ def test_ctrl_c_then_up_again_at_once_comes_up(tmp_path):
             if proc.poll() is None:
                 proc.kill()
     assert "Address already in use" not in err
+
+
+@pytest.fixture
+def chromium() -> str:
+    try:
+        return find_chromium()
+    except NoBrowser as exc:
+        pytest.fail(str(exc))
+
+
+def test_a_second_up_prints_a_fresh_login_link_that_logs_chromium_in(tmp_path, chromium):
+    """Issue 24: the first run makes the supervisor and prints its link; the next start, in the same
+    $GLOVEBOX_HOME, prints a new one (the first unused), and Chromium logs in with it."""
+    from playwright.sync_api import sync_playwright
+
+    first = Stack(tmp_path, up=())
+    try:
+        link1 = up_login(first.logs["up"])
+    finally:
+        first.close()
+    second = Stack(tmp_path, up=())  # the same home: the users of the first run
+    try:
+        link2 = up_login(second.logs["up"])
+        assert link2 != link1
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, headless=True, args=FLAGS)
+            try:
+                page = browser.new_page(viewport=VIEW)
+                log_in(page, link2)
+                page.get_by_text("You: supervisor, supervisor.").wait_for(timeout=30_000)
+                page.get_by_text("Control: supervisor (browser").wait_for(timeout=10_000)
+            finally:
+                browser.close()
+    finally:
+        second.close()
