@@ -412,10 +412,13 @@ class Gui:
             self._notify(event.client, "Control not released", out.text)
 
     def _released(self, event) -> None:
-        if event.phase != "end":  # the goal goes out on release, not on every drag update
-            return
         client = event.client
         xy = np.asarray(self.gizmo.position[:2], float)
+        if event.phase != "end":  # mid-drag: a drag goal, so the preview follows the mouse
+            goal = self.sup.drag_goal(str(client.client_id), xy)
+            if goal is not None:
+                self.actions.send_goal(goal)
+            return
         out = self.sup.release_goal(str(client.client_id), xy)
         if isinstance(out, str):
             self._notify(client, "Target not sent", out)
@@ -641,14 +644,15 @@ class Gui:
         )
 
     def _preview_scene(self) -> None:
-        p = self._current_preview()
+        p = self.sup.drawn_preview()
         shown = p is not None
         self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
         self.end_bar.visible = self.gap_label.visible = shown and p.feasible
         self._reach_overlay()
         if not shown:
             return
-        k = min(int(self.step.value), len(p.q) - 1)
+        # a preview not (yet) the current goal's is drawn where it ends: the step slider is the current one's
+        k = min(int(self.step.value), len(p.q) - 1) if p.goal_id == self.sup.goal_id else len(p.q) - 1
         self.ghost.update_cfg(self.pose(p.q[k]))
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])

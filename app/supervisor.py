@@ -41,6 +41,8 @@ from wire.schema import MOVING, STOPPED, Mode
 #: the live plots keep this many seconds, one sample every PLOT_PERIOD_S
 HISTORY_S = 30.0
 PLOT_PERIOD_S = 0.05
+#: m the gizmo moves, mid-drag, before another drag goal goes out: under it, the same preview
+DRAG_STEP_M = 0.002
 #: the narrowest y range of each live plot: support force (N), torque (N·m), ZMP distance (m)
 MIN_SPAN = (10.0, 10.0, 0.05)
 
@@ -271,6 +273,11 @@ class Supervisor:
         self.adopted: np.ndarray | None = None  # a goal this app did not send, taken with its preview (on_plan)
         self.planning = False
         self.preview: Preview | None = None
+        #: the drag goals sent and not yet answered: a preview of one, newer than the one shown, is drawn
+        #: while the current goal is planned (the ghost follows the mouse), never approved
+        self.drags: set[int] = set()
+        self._dragged: np.ndarray | None = None  # (2,) m, the target of the last drag goal
+        self.dragging = False  # the current goal is a drag goal: its preview is drawn, never approved
         self.approved_id = ""  # a preview is approved once; after that it is history
         self.executing_id = ""  # the approved plan the bridge was seen executing
         self.done: tuple[str, np.ndarray] | None = None  # the last plan executed to its end, and where the bar ended
@@ -400,8 +407,26 @@ class Supervisor:
         return why
 
     # -- goals, previews, approval ---------------------------------------------------
-    def release_goal(self, client: str, xy) -> schema.Goal | str:
-        """The Goal to send for a gizmo released at xy, or why none is sent."""
+    def drag_goal(self, client: str, xy) -> schema.Goal | None:
+        """The drag Goal to send for the gizmo under the mouse at xy, mid-drag, or None: none for a move
+        under DRAG_STEP_M, and none from a browser that may not command (its release says why).
+        No time throttle: viser sends at most ~20 updates a second, and the planner plans only the newest."""
+        with self.lock:
+            xy = np.asarray(xy, float).ravel()
+            if self._dragged is not None and xy.shape == (2,) and np.linalg.norm(xy - self._dragged) < DRAG_STEP_M:
+                return None
+            goal = self.release_goal(client, xy, drag=True)
+            if isinstance(goal, str):
+                return None
+            self._dragged = xy
+            self.drags.add(goal.goal_id)
+            return goal
+
+    def release_goal(self, client: str, xy, drag: bool = False) -> schema.Goal | str:
+        """The Goal to send for a gizmo released at xy (a drag goal mid-drag: `drag_goal`), or why none is sent.
+
+        The preview shown stays (drawn, never approvable) until the new goal's comes: a release
+        where the drag already planned is answered from that plan at once (planner_service)."""
         with self.lock:
             refused = self._may_not_command(client)
             if refused:
@@ -412,8 +437,11 @@ class Supervisor:
             if self.live is not None and self.live.mode in MOVING:
                 return "a plan is executing: wait for it, or abort it, before setting a new target"
             self.goal_id += 1
-            self.goal, self.planning, self.preview = xy, True, None
-            return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=self.who_of(client))
+            self.goal, self.planning, self.dragging = xy, True, drag
+            if not drag:
+                self._dragged = None
+            who = self.who_of(client)
+            return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=who, drag=drag)
 
     def replan(self, client: str) -> schema.Goal | str:
         """The current goal again, as a new goal, planned from where the robot is now (after an abort, a hold, a reset)."""
@@ -448,15 +476,27 @@ class Supervisor:
         """
         with self.lock:
             adopt = self.goal is None and not self.planning
-            if not adopt and plan.goal_id != self.goal_id:
+            shown = self.preview.goal_id if self.preview is not None else 0
+            dragged = plan.goal_id in self.drags and shown < plan.goal_id < self.goal_id
+            if not adopt and not dragged and plan.goal_id != self.goal_id:
                 return False
             preview = Preview.of(plan, self.n, self.k, digest)  # first: a plan that does not decode changes nothing
             if adopt:
                 goal = schema.unpack(plan.goal, 2, "plan goal")
                 self.goal_id, self.goal, self.adopted = plan.goal_id, goal, goal
             self.preview = preview
-            self.planning = False
+            self.drags = {i for i in self.drags if i > plan.goal_id}
+            self.planning = plan.goal_id != self.goal_id
             return True
+
+    def drawn_preview(self) -> Preview | None:
+        """The preview the 3-D view draws: the current goal's, else the last one taken (mid-drag the newest
+        drag goal's, on_plan) until the current goal's comes; none once it has been executed."""
+        with self.lock:
+            p, done = self.preview, self.done
+            if p is None or (done is not None and done[0] == p.plan_id):
+                return None
+            return p
 
     def take_adopted(self) -> np.ndarray | None:
         """(2,) m: the goal of a preview taken as the present since the last call (the gizmo goes there), or None."""
@@ -472,6 +512,8 @@ class Supervisor:
                 return False, refused
             if not self.alive["bridge"]:
                 return False, "the bridge is not alive"
+            if self.dragging:
+                return False, "the target is being dragged: release it, and its plan is the one to approve"
             if self.planning:
                 return False, "planning the current goal"
             p = self.preview

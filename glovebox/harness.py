@@ -138,13 +138,24 @@ def viser_metadata(frame: bytes) -> bytes:
     return zstandard.ZstdDecompressor().decompress(frame[16 : 16 + packed], max_output_size=size)
 
 
-def drag(page, a, b, steps: int = 25) -> None:
-    """Press at pixel a, move to b in steps the browser sees as a drag, release."""
+def viser_buffers(frame: bytes, lengths) -> list[bytes]:
+    """The raw binary buffers after a frame's zstd part, each 8-byte aligned from the frame's start
+    (viser.infra._infra), by the lengths its metadata's `binaryBufferLengths` gives."""
+    offset, out = 16 + int.from_bytes(frame[8:16], "little"), []
+    for n in lengths:
+        offset += (8 - offset % 8) % 8
+        out.append(frame[offset : offset + n])
+        offset += n
+    return out
+
+
+def drag(page, a, b, steps: int = 25, pause: float = 0.02) -> None:
+    """Press at pixel a, move to b in steps the browser sees as a drag (`pause` s each), release."""
     page.mouse.move(*a)
     page.mouse.down()
     for s in np.linspace(0, 1, steps)[1:]:
         page.mouse.move(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
-        time.sleep(0.02)
+        time.sleep(pause)
     page.mouse.up()
 
 

@@ -35,6 +35,7 @@ import sys
 import threading
 import time
 import uuid
+from collections import OrderedDict
 from contextlib import ExitStack
 
 import numpy as np
@@ -42,7 +43,16 @@ import zenoh
 
 from planner.errors import PlannerError
 from planner.physics import Controller
-from planner.planning import Plan, Planner, ReachMapBuilder, interpolate, segment_times, stream_length, stream_phase
+from planner.planning import (
+    Plan,
+    Planner,
+    ReachMapBuilder,
+    interpolate,
+    same_start,
+    segment_times,
+    stream_length,
+    stream_phase,
+)
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 from wire import schema
@@ -66,8 +76,21 @@ class Activity(enum.StrEnum):
 STATE_WAIT_S = 2.0
 #: ms: a stall of the stream longer than this is logged (the shorter ones, jitter, only counted)
 STALL_SAID_MS = 5.0
+#: plans kept by their question's digest: a goal asked again from the same start (a release where the
+#: drag already planned it, a replan) is answered from the plan, which planning again would repeat bit for bit
+ANSWERS_KEPT = 64
 #: the keys whose last put the planner answers a query with (wire.access.ANSWERS), and their messages
 PRESENT: dict[str, type[schema.Message]] = {"reach": schema.ReachMap, "plan": schema.Plan}
+
+
+def cuts(planning: schema.Goal, newer: schema.Goal | None) -> bool:
+    """Whether the goal last received (`newer`) ends the plan of `planning`. Any newer goal does, but a
+    drag goal's plan is finished after a newer drag goal (the preview under the mouse is shown, then
+    the newest is planned: previews keep coming however fast the mouse moves) and after the release
+    at the same target (which its plan then answers, by question: `PlannerService.answers`)."""
+    if newer is None or newer.goal_id == planning.goal_id:
+        return False
+    return not (planning.drag and (newer.drag or newer.target == planning.target))
 
 
 def preview(plan_id: str, goal_id: int, plan: Plan, gamma0: np.ndarray, planner: Planner, cfg: PlannerConfig) -> schema.Plan:
@@ -145,6 +168,13 @@ class PlannerService:
         self.map_id = 0
         #: the bytes last put on `reach` and `plan`, by key name: the answer to a late joiner's query
         self.present: dict[str, bytes] = {}
+        #: plans by question digest, the newest last (ANSWERS_KEPT)
+        self.answers: OrderedDict[str, Plan] = OrderedDict()
+        #: (q, γ) the last goal was planned from: the start of every goal while the robot stays within
+        #: SAME_START_RAD of it (planner.planning.reach), so that the measured q's noise at rest does not
+        #: make each drag update another question (the bridge approves within its start tolerance, 0.02 rad);
+        #: dropped when a plan streams
+        self.anchor: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- callbacks: they store and wake; none raises into Zenoh ------------------
     @survives
@@ -220,9 +250,15 @@ class PlannerService:
         self.status_pub.put(schema.encode(msg))
 
     # -- planning ----------------------------------------------------------------
-    def _superseded(self, goal_id: int) -> bool:
+    def _superseded(self, goal: schema.Goal) -> bool:
         with self.lock:
-            return self.goal is not None and self.goal.goal_id != goal_id
+            return cuts(goal, self.goal)
+
+    def _start_of(self, q: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where a goal is planned from: the anchor while q is within SAME_START_RAD of it, else q (the new anchor)."""
+        if self.anchor is None or not same_start(self.anchor[0], q):
+            self.anchor = (q, gamma)
+        return self.anchor
 
     def _streaming(self) -> bool:
         return self.streaming is not None and self.streaming.is_alive()
@@ -241,23 +277,31 @@ class PlannerService:
         gamma0 = schema.unpack(self.state.gamma, len(self.planner.candidates), "state gamma")
         target = schema.unpack(goal.target, 2, "goal target")
         self.status(Activity.PLANNING, f"goal {goal.goal_id}: to ({target[0]:.3f}, {target[1]:.3f})")
+        q, gamma0 = self._start_of(q, gamma0)
         # the map (built in this thread, between goals): its routes where the straight path ends short;
         # the planner finishes it first if it needs a route before the map is done
         reach = self.reach
-        # a stream approved meanwhile waits for this plan's solves: they stop at the next waypoint
-        plan = self.planner.plan_goal(
-            target,
-            start=q,
-            cancelled=lambda: self._superseded(goal.goal_id) or self._streaming(),
-            reach=reach,
-            start_gamma=gamma0,
-        )
-        if self._superseded(goal.goal_id):
+        question = self.planner.question(target, start=q, reach=reach, start_gamma=gamma0)
+        plan = self.answers.get(question)
+        if plan is None:
+            # a stream approved meanwhile waits for this plan's solves: they stop at the next waypoint
+            plan = self.planner.plan_goal(
+                target,
+                start=q,
+                cancelled=lambda: self._superseded(goal) or self._streaming(),
+                reach=reach,
+                start_gamma=gamma0,
+            )
+        if self._superseded(goal):
             self.status(Activity.PLANNING, f"goal {goal.goal_id} superseded by a newer goal")
             return
         if self._streaming():
             self.status(Activity.EXECUTING, f"goal {goal.goal_id} dropped: a plan started executing while it was planned")
             return
+        self.answers[question] = plan
+        self.answers.move_to_end(question)
+        while len(self.answers) > ANSWERS_KEPT:
+            self.answers.popitem(last=False)
         plan_id = f"{goal.goal_id}-{uuid.uuid4().hex[:8]}"
         msg = preview(plan_id, goal.goal_id, plan, gamma0, self.planner, self.cfg)
         payload = schema.encode(msg)
@@ -342,6 +386,7 @@ class PlannerService:
     # -- streaming -----------------------------------------------------------------
     def start_stream(self, msg: schema.Plan, digest: str, plan: Plan, gamma0: np.ndarray) -> None:
         self.present.pop("plan", None)  # approved: no longer a preview to show a late joiner
+        self.anchor = None  # the robot moves: the next goal starts from where it is then, its supports too
         self.stop_stream("")
         self.stream_stop = threading.Event()
         self.streaming = threading.Thread(target=self.stream, args=(msg, plan, gamma0, self.stream_stop), daemon=True)

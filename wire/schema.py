@@ -111,6 +111,9 @@ class Goal(Message):
     stamp_ns: Stamp
     target: Array  # (2,) x, y in m, world frame
     who: Name = ""
+    #: True while the supervisor still drags: a goal to preview under the mouse, whose plan a newer
+    #: drag goal does not cut short (the newest is planned next); False on release, which cuts any
+    drag: bool = False
 
 
 Short = Annotated[str, msgspec.Meta(max_length=16)]

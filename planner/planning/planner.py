@@ -158,8 +158,7 @@ class Planner:
         theta = self._start(start)
         self.problems.reset()  # the same question, the same answer: whatever was solved before
         gamma0 = None if start_gamma is None else np.asarray(start_gamma, float)
-        mapped = reach.start if reach is not None and reach.covers(theta) else None
-        question = Question(self.scene, theta, gamma0, goal, self.options, mapped).digest()
+        question = self.question(goal, theta, reach, gamma0)
         here = self._safe_start(theta, gamma0, goal)
         plan = self._toward(theta, goal, self._path(theta, self.scene.path_between(here, goal), cancelled), cancelled)
         if reach is not None and not plan.reached and reach.covers(theta) and not (cancelled is not None and cancelled()):
@@ -170,6 +169,20 @@ class Planner:
                 plan = routed
         plan = dataclasses.replace(plan, start_gamma=gamma0)
         return dataclasses.replace(self.bridged(plan), ms=(time.perf_counter() - t0) * 1e3, question=question)
+
+    def question(
+        self,
+        goal: np.ndarray,
+        start: np.ndarray | None = None,
+        reach: ReachMap | ReachMapBuilder | None = None,
+        start_gamma: np.ndarray | None = None,
+    ) -> str:
+        """The digest `plan_goal` gives the plan of these arguments (planner.planning.question), without
+        planning: two calls with the same digest get the same plan, so a caller may keep plans by it."""
+        theta = self._start(start)
+        gamma0 = None if start_gamma is None else np.asarray(start_gamma, float)
+        mapped = reach.start if reach is not None and reach.covers(theta) else None
+        return Question(self.scene, theta, gamma0, np.asarray(goal, float), self.options, mapped).digest()
 
     def bridged(self, plan: Plan, truncate: bool = True) -> Plan:
         """The plan with its segments' gaps bridged: nowhere between its waypoints does the ZMP leave r_s.

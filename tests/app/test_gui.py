@@ -86,17 +86,28 @@ def test_the_holder_approves_the_current_preview(gui):
     sup.connected("1")
     g.gizmo.position = (0.05, 0.9, g.arm_z)
     g._released(_event("1", phase="update"))
-    assert actions.goals == []  # not while dragging
-    g._released(_event("1"))
-    (goal,) = actions.goals
-    assert goal.goal_id == 1
-    sup.on_plan(_plan(goal.goal_id))
+    g._released(_event("1", phase="update"))  # the mouse held still: no second drag goal
+    (dragged,) = actions.goals
+    assert dragged.drag and dragged.goal_id == 1
+    sup.on_plan(_plan(dragged.goal_id))
     sup.on_state(_state())
+    g.refresh()
+    assert g.approve.disabled  # a drag goal's preview is drawn, never approved: the mouse is still down
+    assert g.ghost_root.visible
+    g._released(_event("1"))
+    goal = actions.goals[-1]
+    assert goal.goal_id == 2 and not goal.drag and goal.target == dragged.target
+    g.refresh()
+    assert g.approve.disabled and g.ghost_root.visible  # the drag's ghost stays until the release's preview
+    sup.on_plan(_plan(dragged.goal_id))  # a late copy of the drag's: not the current goal's
+    g.refresh()
+    assert g.approve.disabled
+    sup.on_plan(_plan(goal.goal_id))
     g.refresh()
     assert not g.approve.disabled
     e = _event("1")
     g._approve(e)
-    assert actions.approvals == [("p1", "alice")] and e.client.notes[0][0] == "Approved"
+    assert actions.approvals == [("p2", "alice")] and e.client.notes[0][0] == "Approved"  # the released goal's
     assert goal.who == "alice"
 
 

@@ -292,7 +292,8 @@ def test_a_preview_before_this_apps_first_goal_is_the_present_and_the_next_goal_
     assert s.take_adopted() is None
     assert not s.on_plan(_plan(6))  # from here only the current goal's previews count
     assert s.release_goal("1", [0, 1.1]).goal_id == 8
-    assert not s.on_plan(_plan(7)) and s.preview is None
+    assert not s.on_plan(_plan(7)) and s.preview.goal_id == 7  # drawn until goal 8's comes...
+    assert s.approve_check("1") == (False, "planning the current goal")  # ...never approved
     assert s.on_plan(_plan(8)) and s.take_adopted() is None  # its own goal: nothing adopted
 
 

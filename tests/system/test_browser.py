@@ -15,7 +15,20 @@ import pytest
 
 from app.gui import GIZMO_SCALE
 from app.users import FIRST
-from glovebox.harness import FLAGS, REPO, VIEW, NoBrowser, Stack, drag, log_in, pixel, up_login, viser_metadata, wait_for
+from glovebox.harness import (
+    FLAGS,
+    REPO,
+    VIEW,
+    NoBrowser,
+    Stack,
+    drag,
+    log_in,
+    pixel,
+    up_login,
+    viser_buffers,
+    viser_metadata,
+    wait_for,
+)
 from glovebox.harness import chromium as find_chromium
 from wire import schema
 
@@ -47,6 +60,33 @@ def up(tmp_path):
         stack.close()
 
 
+def _updates(frames, name: str, prop: str, t0: float, t1: float) -> list[np.ndarray]:
+    """The arrays of `prop` the page received for scene node `name` between t0 and t1 (monotonic s),
+    decoded from viser's websocket frames: its messages, batched as msgpack maps, an array a
+    placeholder for one of the binary buffers after them."""
+    import msgspec
+
+    def walk(x, buffers, out):
+        if isinstance(x, dict):
+            updates = x.get("updates") if x.get("name") == name else None
+            value = updates.get(prop) if isinstance(updates, dict) else None
+            if isinstance(value, dict) and "__binary_index" in value:
+                out.append(np.frombuffer(buffers[value["__binary_index"]], value["dtype"]))
+            for v in x.values():
+                walk(v, buffers, out)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v, buffers, out)
+
+    out = []
+    for t, frame in frames:
+        meta = viser_metadata(frame)
+        if t0 <= t <= t1 and name.encode() in meta:
+            batch = msgspec.msgpack.decode(meta)
+            walk(batch, viser_buffers(frame, batch["binaryBufferLengths"]), out)
+    return out
+
+
 def test_drag_preview_approve_execute_abort_in_chromium(up, world):
     from playwright.sync_api import sync_playwright
 
@@ -54,8 +94,15 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, world):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
         page = browser.new_page(viewport=VIEW)
+        frames = []  # (receipt, metadata) of every websocket frame the page receives
+        keep = lambda f: isinstance(f, bytes) and frames.append((time.monotonic(), f))  # noqa: E731
+        page.on("websocket", lambda ws: ws.on("framereceived", keep))
+        goals = []  # every goal on the bus, as the app sent it
+        up.owned.enter_context(
+            up.session.declare_subscriber(up.keys.goal, lambda s: goals.append(schema.decode(schema.Goal, s.payload.to_bytes())))
+        )
         try:
-            _flow(page, up, world)
+            _flow(page, up, world, frames, goals)
         except Exception:
             _keep_evidence(page, up, "failed")
             raise
@@ -74,7 +121,13 @@ def _keep_evidence(page, stack: Stack, name: str) -> None:
     (ARTIFACTS / f"{name}-bus.txt").write_text("\n".join(lines) + "\n")
 
 
-def _flow(page, stack: Stack, world) -> None:
+def _released(stack: Stack, goals: list, since: int, what: str) -> schema.Plan:
+    """The preview of the first goal sent on release (not a drag goal) after goals[since], once it is on the wire."""
+    goal = wait_for(lambda: next((g for g in goals[since:] if not g.drag), None), 10, f"the goal of {what}")
+    return wait_for(lambda: next((p for p in stack.plans if p.goal_id == goal.goal_id), None), 30, f"the preview of {what}")
+
+
+def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
     """The supervisor's steps 1-9, each checked in the page and on the wire."""
     robot, scene = world.robot, world.scene
     states, plans = stack.states, stack.plans
@@ -88,19 +141,30 @@ def _flow(page, stack: Stack, world) -> None:
     page.screenshot(path=ARTIFACTS / "1-loaded.png")
     before = _fzmp(page.inner_text("body"))
 
-    # 2. drag the gizmo's plane handle 30 cm forward with the mouse
+    # 2. drag the gizmo's plane handle 30 cm forward with the mouse, slowly (3 s): the preview follows it,
+    # on the wire (a drag goal per gizmo update, previews of them before the release) and in the page
+    # (the preview's end bar, where the bar will end, moves while the mouse is down)
     z, off = world.work_height, GIZMO_SCALE / 4
     start = np.array([*scene.object_start, z])
     target = start + [0.0, 0.30, 0.0]
     a, b = pixel(start + [off, off, 0.0], world), pixel(target + [off, off, 0.0], world)
-    drag(page, a, b)
+    since, down, down_ns = len(goals), time.monotonic(), time.time_ns()
+    drag(page, a, b, steps=60, pause=0.05)
+    lifted, lifted_ns = time.monotonic(), time.time_ns()
+    dragged = [g for g in goals[since:] if g.drag]
+    assert len(dragged) >= 10, f"{len(dragged)} drag goals in a 3 s drag"
+    during = [p for p in plans if down_ns < p.stamp_ns < lifted_ns]
+    ends = [schema.unpack(p.closest, 2)[1] for p in during]
+    assert len(during) >= 10 and ends[-1] - ends[0] > 0.1, ends  # ≥ 3 previews a second, moving forward with the mouse
+    drawn = [v.reshape(-1, 3).mean(axis=0)[1] for v in _updates(frames, "/preview_end", "points", down, lifted)]
+    assert len(set(drawn)) >= 5 and max(drawn) - min(drawn) > 0.1, drawn  # in the page: the end bar moved forward
 
-    # 3. a preview is shown, for a goal where the mouse left the gizmo: it reaches it, green
-    wait_for(lambda: plans, 30, "the planner's preview of the dragged goal")
+    # 3. a preview is shown, for the goal where the mouse left the gizmo: it reaches it, green
+    released = _released(stack, goals, since, "the dragged goal")
     page.get_by_text(re.compile(r"Plan \S+: feasible, reaches the target")).wait_for(timeout=10_000)
-    goal = schema.unpack(plans[-1].goal, 2)
+    goal = schema.unpack(released.goal, 2)
     assert np.linalg.norm(goal - target[:2]) < 0.03, goal
-    assert plans[-1].final_error <= scene.goal_tolerance and [w.phase for w in plans[-1].waypoints][-1] == "settle"
+    assert released.final_error <= scene.goal_tolerance and [w.phase for w in released.waypoints][-1] == "settle"
     page.screenshot(path=ARTIFACTS / "2-preview.png")
 
     # 4. Approve: no confirmation for a plan that reaches its target
@@ -108,8 +172,9 @@ def _flow(page, stack: Stack, world) -> None:
     wait_for(lambda: approve.is_enabled(), 10, "Approve to be enabled")
     approve.click()
 
-    # 5. execution, and the FZMP overlay moves forward with the bar
+    # 5. execution, and the FZMP overlay moves forward with the bar; the plan executing is the released goal's
     page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+    assert {s.plan_id for s in states if s.mode == "EXECUTING"} == {released.plan_id}
     wait_for(lambda: _fzmp(page.inner_text("body")) > before + 0.01, 10, "the FZMP to move")
     assert any(s.mode == "EXECUTING" for s in states)
     # the plan's ZMP at the bridge's phase beside the measured one, and the base's tilt (the simulated base is fixed)
@@ -130,10 +195,9 @@ def _flow(page, stack: Stack, world) -> None:
 
     # 7. drag on, 20 cm further, beyond the reach: amber, the gap named, and approving it takes a confirmation
     here, beyond = target, target + [0.0, 0.20, 0.0]
-    n = len(plans)
+    since = len(goals)
     drag(page, pixel(here + [off, off, 0.0], world), pixel(beyond + [off, off, 0.0], world))
-    wait_for(lambda: len(plans) > n, 30, "the preview of the goal beyond the reach")
-    short = plans[-1]
+    short = _released(stack, goals, since, "the goal beyond the reach")
     assert short.feasible and short.final_error > scene.goal_tolerance and short.binding
     page.get_by_text(re.compile(r"ends \d+\.\d cm short of the target")).first.wait_for(timeout=10_000)
     page.screenshot(path=ARTIFACTS / "5-short.png")

@@ -1,7 +1,11 @@
 """Asked over the bus as the app asks, the same goal gets the same plan, whatever was asked between.
 
 The planner process builds its reach map and its spare solvers between the goals, as in use;
-before, a goal asked twice with five others between got other waypoints (issue 23).
+before, a goal asked twice with five others between got other waypoints (issue 23). The
+planner now answers a question it has answered from the plan it kept (planner_service's
+`answers`), so the bytes here are equal by that too: the question's digest, computed from
+the start the bridge measured, is what this test asks of the bus; that planning it again
+gives the same bytes is tests/planner/planning/test_question.py's.
 """
 
 import msgspec
