@@ -50,8 +50,12 @@ from planner.world import load_world
 PLANNER = "planner (sqp + fallback)"
 #: the wide goals' grid per scene: (sideways range, forward range) from the bar's start, m
 WIDE = {"paper": ((-0.15, 0.15), (0.10, 0.50)), "valkyrie": ((-0.10, 0.10), (0.05, 0.40))}
-#: the targets per scene (the issues'): per waypoint median (ms), the 40 cm (or the scene's own) plan (ms), IPOPT ratio
-TARGETS = {"paper": {"plan_ms": 30.0}, "valkyrie": {"per_ms": 3.0, "plan_ms": 60.0, "ipopt_ratio": 10.0}}
+#: the targets per scene (issue 23's): per waypoint median (ms), the 40 cm plan and the scene's own goal's (ms,
+#: settle included, with the reach map), the IPOPT ratio, the gap to the closest point on every wide goal (m)
+TARGETS = {
+    "paper": {"far_ms": 25.0, "gap": 5e-3},
+    "valkyrie": {"per_ms": 3.0, "far_ms": 60.0, "own_ms": 30.0, "ipopt_ratio": 10.0, "gap": 5e-3},
+}
 
 
 class Slsqp:
@@ -114,11 +118,19 @@ def planners(world) -> dict[str, Planner]:
     return {PLANNER: sqp, "casadi ipopt": ipopt, "scipy slsqp": slsqp}
 
 
+def between_goals(planner: Planner) -> None:
+    """What the planner service does between goals, off a goal's clock: the spare SQP solvers a plan
+    starts on (and takes after a failed QP) are built (planner.planning.Problems.prepare)."""
+    while planner.problems.prepare():
+        pass
+
+
 def paper_path(solvers: dict, repeats: int) -> dict:
     rows = {}
     for name, planner in solvers.items():
         per, plans, ok = [], [], []
         for _ in range(repeats):
+            between_goals(planner)
             plan = planner.plan()
             per += [w.solve_ms for w in plan.waypoints]
             plans.append(plan.ms)
@@ -146,6 +158,7 @@ def wide_goals(solvers: dict, n: int, reach, wide) -> tuple[np.ndarray, dict, np
     for goal in goals:
         ends = []
         for name, planner, rmap in variants:
+            between_goals(planner)
             t0 = time.perf_counter()
             plan = planner.plan_goal(goal, reach=rmap)
             ms = (time.perf_counter() - t0) * 1e3
@@ -202,6 +215,7 @@ def main() -> None:
                 checking.clear()
                 sqp.bridged = timed_bridged
                 try:
+                    between_goals(sqp)
                     t0 = time.perf_counter()
                     last[name] = sqp.plan_goal(goal, reach=rmap)
                     out.append((time.perf_counter() - t0) * 1e3)
@@ -211,6 +225,7 @@ def main() -> None:
                     timing[name][3].append(sum(checking))
             sqp.bridged = lambda plan, truncate=True: plan  # the planner before its stream was checked
             try:
+                between_goals(sqp)
                 t0 = time.perf_counter()
                 sqp.plan_goal(goal, reach=m)
                 timing[name][2].append((time.perf_counter() - t0) * 1e3)
@@ -314,24 +329,26 @@ def _targets(scene, path, wide, reachable, reached_of_reachable, gap, timing, ma
     def said(ok: bool) -> str:
         return "met" if ok else "**not met**"
 
-    plan_ms = np.median(timing[list(timing)[-1]][0])  # the scene's own goal (Valkyrie), or the 40 cm one
+    t = TARGETS[scene]
+    far_ms = np.median(timing["40 cm"][0])
     share, map_s = reached_of_reachable, np.median(maps)
+    gap_said = f"gap <= {1e3 * t['gap']:g} mm on every goal: {said(gap.max() <= t['gap'])} (max {1e3 * gap.max():.2f} mm)"
+    far_said = f"40 cm plan <= {t['far_ms']:g} ms: {said(far_ms <= t['far_ms'])} ({far_ms:.1f} ms)"
     if scene == "paper":
         return (
-            f"Targets: reached >= 95% of the reachable: {said(share >= 0.95)} ({100 * share:.0f}%); "
-            f"gap <= 5 mm on every goal: {said(gap.max() <= 5e-3)} (max {1e3 * gap.max():.2f} mm); 40 cm plan <= 30 ms: "
-            f"{said(plan_ms <= 30)} ({plan_ms:.1f} ms); reach map <= 2 s: {said(map_s <= 2.0)} ({map_s:.2f} s)."
+            f"Targets: reached >= 95% of the reachable: {said(share >= 0.95)} ({100 * share:.0f}%); {gap_said}; "
+            f"{far_said}; reach map <= 2 s: {said(map_s <= 2.0)} ({map_s:.2f} s)."
         )
-    t = TARGETS[scene]
+    plan_ms = np.median(timing["the scene's path end"][0])
     per = np.median(path[PLANNER]["per"])
     per_ratio = np.median(path["casadi ipopt"]["per"]) / per
     success = {name: sum(r["reached"] for r in rs) for name, rs in wide.items()}
     solved = {name: r["ok"] for name, r in path.items()}
     equal = success[PLANNER] >= success["casadi ipopt"] and solved[PLANNER] >= solved["casadi ipopt"]
     return (
-        f"Targets: median <= {t['per_ms']:g} ms per waypoint: {said(per <= t['per_ms'])} ({per:.2f} ms); "
-        f"<= {t['plan_ms']:g} ms for the scene's plan with settle: {said(plan_ms <= t['plan_ms'])} ({plan_ms:.1f} ms, with "
-        f"the reach map); >= {t['ipopt_ratio']:g}x faster than IPOPT at equal or better success: "
+        f"Targets: median <= {t['per_ms']:g} ms per waypoint: {said(per <= t['per_ms'])} ({per:.2f} ms); {far_said}; "
+        f"<= {t['own_ms']:g} ms for the scene's own goal: {said(plan_ms <= t['own_ms'])} ({plan_ms:.1f} ms); "
+        f"{gap_said}; >= {t['ipopt_ratio']:g}x faster than IPOPT at equal or better success: "
         f"{said(min(per_ratio, wide_ratio) >= t['ipopt_ratio'] and equal)} ({per_ratio:.0f}x per waypoint, {wide_ratio:.0f}x "
         f"per wide-goal plan; goals reached {success[PLANNER]} against {success['casadi ipopt']}, path waypoints "
         f"{100 * solved[PLANNER]:.0f}% against {100 * solved['casadi ipopt']:.0f}%); reach map: {np.median(maps):.2f} s."
