@@ -25,6 +25,7 @@ from viser.extras import ViserUrdf
 from app.errors import AppError
 from app.palette import AMBER, BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
 from app.supervisor import Control, Supervisor, Verdict, View
+from app.topview import SERIES, Balance
 from app.users import Role
 from planner.scene import Scene
 from wire import schema
@@ -33,11 +34,29 @@ if TYPE_CHECKING:
     from planner.model import Robot
     from planner.physics import SupportCandidate
 
-#: the camera every browser starts with: behind and above the robot, looking into the glovebox;
-#: m, from (0, 0, the work plane), and the point it looks at from (0, the wall, the work plane)
-CAMERA_FROM = (0.7, -1.1, 1.6)
-CAMERA_LOOKS_AT = (0.0, 0.05, -0.55)
+#: the camera presets, one click each: (where it is, the point it looks at), m from "the work", the point
+#: where the wall meets the work plane (0, wall_y, work height). Every browser starts at the first.
+#: - the work: above and in front of the wall, looking back down at the ports, the bar, the reach map and
+#:   the floor overlay at the feet (through the translucent robot), all left of the panel;
+#: - the side: from the robot's right, level with the work, the lean and the wall edge-on;
+#: - the top: straight down, with a hair of tilt forward, so the camera's up (+y, forward) is defined.
+CAMERAS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "The work": ((0.45, 1.25, 0.75), (0.0, -0.1, -0.6)),
+    "Side": ((2.2, -0.2, -0.1), (0.0, -0.2, -0.45)),
+    "Top": ((0.0, -0.21, 2.4), (0.0, -0.2, -1.0)),
+}
 CAMERA_FOV = 0.9  # rad, vertical
+#: the live robot drawn translucent (the toggle's default): opacity, so the forearms at the rims and the
+#: floor overlay show through it; the ghost is GHOST_RGBA's
+SEE_THROUGH = 0.35
+#: the live robot's one colour: viser draws a URDF's own colours (a GLB) opaque only
+ROBOT_RGB = (0.75, 0.75, 0.8)
+GHOST_RGBA = (0.3, 0.55, 1.0, 0.35)
+#: m: a link whose points all moved less than this since its pose was last sent is not sent again:
+#: under a pixel at the work camera (1.5 m away, 930 px per rad)
+SHOWN_MOVE_M = 0.001
+#: s between two top views on the wire: 10 a second, for the supervisor's >= 5 (issue 24)
+TOP_VIEW_PERIOD_S = 0.1
 #: support-force arrows: metres per newton
 ARROW_SCALE = 0.005
 #: a support is drawn (arrow, label, lit edge) above this force: its arrow would be under 0.05 mm
@@ -135,9 +154,60 @@ class Actions(Protocol):
         ...
 
 
-def camera(scene: Scene, work_z: float) -> tuple[np.ndarray, np.ndarray]:
-    """m: where every browser's camera starts, and the point it looks at, for the work plane at work_z."""
-    return np.add((0.0, 0.0, work_z), CAMERA_FROM), np.add((0.0, scene.wall_y, work_z), CAMERA_LOOKS_AT)
+def camera(scene: Scene, work_z: float, preset: str = next(iter(CAMERAS))) -> tuple[np.ndarray, np.ndarray]:
+    """m: where a camera preset puts the camera, and the point it looks at, for the work plane at work_z
+    (by default the one every browser starts with, the work)."""
+    work = np.array([0.0, scene.wall_y, work_z])
+    eye, look = CAMERAS[preset]
+    return work + eye, work + look
+
+
+def moved(a: np.ndarray, b: np.ndarray, lever: float) -> float:
+    """m: the most a point within `lever` m of a frame's origin moves from pose a to pose b ((4, 4) each):
+    the origin's shift plus the rotation's angle times the lever."""
+    cos = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
+    return float(np.linalg.norm(b[:3, 3] - a[:3, 3]) + lever * np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+class Poser:
+    """Poses a ViserUrdf from a configuration, sending only the joint frames that moved visibly.
+
+    A joint frame's pose, relative to its parent's, goes to the browsers when a point of its
+    subtree (within the URDF's whole extent, `lever`) would move SHOWN_MOVE_M or more since the
+    pose last sent. Each frame is off by less than that, so a link at the end of a chain of n
+    joints is off by less than n · SHOWN_MOVE_M, and by none once the robot stops (the last
+    pose of a move is sent when it differs visibly; else it was within the tolerance already).
+    `every`: send every frame at every pose, as viser's own update_cfg (the benchmark's before).
+    """
+
+    def __init__(self, urdf: ViserUrdf, every: bool = False):
+        # ViserUrdf keeps its joint frames and its yourdfpy model private; update_cfg is this loop, unfiltered
+        self.urdf, self.every = urdf, every
+        self.model: yourdfpy.URDF = urdf._urdf
+        self.collision = not urdf._load_meshes
+        scene = self.model.collision_scene if self.collision else self.model.scene
+        self.lever = float(np.linalg.norm(np.ptp(scene.bounds, axis=0))) if scene is not None else 1.0
+        self.sent: list[np.ndarray | None] = [None] * len(urdf._joint_frames)
+        self.frames_sent = 0  # over the GUI's life: the benchmark's count
+
+    def __call__(self, cfg: np.ndarray) -> int:
+        """Pose the robot at cfg (the URDF's actuated joints, rad or m); the number of frames sent."""
+        if self.every:
+            self.urdf.update_cfg(cfg)
+            self.frames_sent += len(self.sent)
+            return len(self.sent)
+        self.model.update_cfg(cfg)
+        n = 0
+        for i, (joint, frame) in enumerate(zip(self.urdf._joint_map_values, self.urdf._joint_frames)):
+            t = self.model.get_transform(joint.child, joint.parent, collision_geometry=self.collision)
+            last = self.sent[i]
+            if last is not None and moved(last, t, self.lever) < SHOWN_MOVE_M:
+                continue
+            frame.wxyz = viser.transforms.SO3.from_matrix(t[:3, :3]).wxyz
+            frame.position = t[:3, 3]
+            self.sent[i], n = t, n + 1
+        self.frames_sent += n
+        return n
 
 
 def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
@@ -202,6 +272,7 @@ class Gui:
         sup: Supervisor,
         actions: Actions,
         controls: bool = True,
+        every_pose: bool = False,
     ):
         self.server, self.scene, self.sup, self.actions = server, scene, sup, actions
         self.candidates, self.arm_z = list(candidates), work_z
@@ -210,6 +281,9 @@ class Gui:
         self._ranges: list[tuple[float, float]] = []  # the plots' y ranges as last sent
         self.preview_id = ""
         self._last_step_time = time.monotonic()
+        self._top_view_due = 0.0  # monotonic s
+        self.every_pose = every_pose  # send every link's pose at every state (the benchmark's before)
+        self.top_views = 0  # top views sent: the benchmark's count
         self._lock = threading.Lock()
         server.gui.configure_theme(show_share_button=False, control_width="large", titlebar_content=None)
         cam = server.initial_camera
@@ -235,14 +309,17 @@ class Gui:
         s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
         urdf = body.load()
         self.pose = Pose(urdf, body)
-        if body.visual:  # the robot in its own colours, the ghost in one translucent blue
-            live, ghost = dict(load_meshes=True), dict(load_meshes=True, mesh_color_override=(0.3, 0.55, 1.0, 0.35))
+        # the robot in one colour whose opacity the "Translucent robot" toggle sets, the ghost in one translucent blue
+        rgba = (*ROBOT_RGB, SEE_THROUGH)
+        if body.visual:
+            live, ghost = dict(load_meshes=True, mesh_color_override=rgba), dict(load_meshes=True, mesh_color_override=GHOST_RGBA)
         else:
             kw = dict(load_meshes=False, load_collision_meshes=True)
-            live = dict(kw, collision_mesh_color_override=(0.75, 0.75, 0.8, 0.55))
-            ghost = dict(kw, collision_mesh_color_override=(0.3, 0.55, 1.0, 0.35))
+            live = dict(kw, collision_mesh_color_override=rgba)
+            ghost = dict(kw, collision_mesh_color_override=GHOST_RGBA)
         self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot", **live)
         self.ghost = ViserUrdf(self.server, urdf, root_node_name="/ghost", **ghost)
+        self.pose_robot, self.pose_ghost = Poser(self.robot, self.every_pose), Poser(self.ghost, self.every_pose)
         base = dict(position=body.base[:3, 3], wxyz=viser.transforms.SO3.from_matrix(body.base[:3, :3]).wxyz, show_axes=False)
         self.robot_root = s.add_frame("/robot", **base)
         self.ghost_root = s.add_frame("/ghost", **base, visible=False)
@@ -319,6 +396,22 @@ class Gui:
         self.estop.on_click(lambda e: self._abort(e, "E-STOP"))
         self.reset = g.add_button("Reset…", icon=viser.Icon.REFRESH, disabled=True)
         self.reset.on_click(self._reset)
+        # the balance seen from above, the paper's Fig. 4, live: no body in the 3-D view can hide it
+        first = self._balance()
+        self._top_ranges = first.ranges()  # as last sent
+        self.top_view = g.add_uplot(
+            data=first.data(),
+            series=(viser.uplot.Series(label="x (m)"), *[_top_series(*s) for s in SERIES]),
+            scales=_top_scales(self._top_ranges),
+            legend={"show": False},
+            title="Balance from above (m): ZMP green, FZMP red, planned ZMP ring, preview's ZMP blue",
+            aspect=1.0,
+        )
+        with g.add_folder("View"):
+            self.cameras = g.add_button_group("Camera", options=tuple(CAMERAS))
+            self.cameras.on_click(self._camera)
+            self.see_through = g.add_checkbox("Translucent robot", initial_value=True)
+            self.see_through.on_update(lambda _: self._translucent())
         with g.add_folder("Preview"):
             self.play = g.add_checkbox("Play preview", initial_value=True)
             self.show_reach = g.add_checkbox("Reach map", initial_value=True)
@@ -344,6 +437,18 @@ class Gui:
             )
 
     # -- callbacks (viser's thread pool): every click is checked here, not trusted -------
+    def _camera(self, event) -> None:
+        """One browser's camera to the preset clicked: a view is each supervisor's own."""
+        eye, look = camera(self.scene, self.arm_z, event.target.value)
+        with event.client.atomic():
+            event.client.camera.position, event.client.camera.look_at = eye, look
+
+    def _translucent(self) -> None:
+        opacity = SEE_THROUGH if self.see_through.value else 1.0
+        with self.server.atomic():
+            for mesh in self.robot._meshes:  # ViserUrdf's; each a mesh of one colour
+                mesh.opacity = opacity
+
     def _connected(self, client: viser.ClientHandle) -> None:
         cid = str(client.client_id)
         if self.controls:  # the browser's own line: who it is logged in as, and what that allows
@@ -515,6 +620,9 @@ class Gui:
                 self._refreshes += 1
                 if self._refreshes % PLOT_EVERY == 0:  # a few hundred points a series: redrawn less often
                     self._plots()
+                if time.monotonic() >= self._top_view_due:  # at its own rate, whatever the refreshes'
+                    self._top_view_due = time.monotonic() + TOP_VIEW_PERIOD_S
+                    self._top_view()
             self.server.flush()
             time.sleep(BATCH_GAP_S)
             with self.server.atomic():
@@ -578,7 +686,7 @@ class Gui:
         live = self.sup.live
         if live is None:
             return
-        self.robot.update_cfg(self.pose(live.q))
+        self.pose_robot(self.pose(live.q))
         self.bar.points = live.hands[None]
         for key, handle, trail, xy in (
             ("zmp", self.zmp, self.zmp_trail, live.zmp),
@@ -653,7 +761,7 @@ class Gui:
             return
         # a preview not (yet) the current goal's is drawn where it ends: the step slider is the current one's
         k = min(int(self.step.value), len(p.q) - 1) if p.goal_id == self.sup.goal_id else len(p.q) - 1
-        self.ghost.update_cfg(self.pose(p.q[k]))
+        self.pose_ghost(self.pose(p.q[k]))
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
         if p.feasible:  # where the bar will end, and how far that is from the target
@@ -700,3 +808,45 @@ class Gui:
             self._ranges = ranges
             for plot, (lo, hi) in zip((self.plot_force, self.plot_tau, self.plot_zmp), ranges):
                 plot.scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(lo, hi))}
+
+    def _balance(self) -> Balance:
+        """What the top view shows now: the scene file's polygon and circle, the states' ZMP and FZMP and
+        their trails, the preview's planned ZMP, and the approved plan's at the bridge's phase while it executes."""
+        live, p, planned = self.sup.live, self.sup.drawn_preview(), self.sup.planned_zmp()
+        none = np.zeros((0, 2))
+        return Balance(
+            polygon=self.scene.support_polygon,
+            center=self.scene.zmp_desired,
+            radius=self.scene.safe_radius,
+            zmp_trail=np.array([t[:2] for t in self.trails["zmp"]]).reshape(-1, 2),
+            fzmp_trail=np.array([t[:2] for t in self.trails["fzmp"]]).reshape(-1, 2),
+            zmp=none if live is None else live.zmp[None],
+            fzmp=none if live is None else live.fzmp[None],
+            preview=none if p is None else p.zmp,
+            planned=none if planned is None else planned[None],
+        )
+
+    def _top_view(self) -> None:
+        b = self._balance()
+        ranges = b.ranges()
+        if ranges != self._top_ranges:  # a scales dict is sent again whenever it is assigned
+            self._top_ranges = ranges
+            self.top_view.scales = _top_scales(ranges)
+        self.top_view.data = b.data()
+        self.top_views += 1
+
+
+def _top_scales(ranges) -> dict:
+    (x0, x1), (y0, y1) = ranges
+    return {"x": viser.uplot.Scale(time=False, auto=False, range=(x0, x1)), "y": viser.uplot.Scale(auto=False, range=(y0, y1))}
+
+
+def _top_series(label: str, kind: str, color: str) -> viser.uplot.Series:
+    """A top-view series in uPlot's terms: a line, or dots with no line between them (a transparent stroke)."""
+    rgb = {"outline": OUTLINE, "zmp": GREEN, "fzmp": RED, "preview": GHOST_BAR}[color]
+    css = "rgb({},{},{})".format(*rgb)
+    if kind == "line":
+        return viser.uplot.Series(label=label, stroke=css, width=2, points={"show": False})
+    size, fill = {"trail": (4, css), "dot": (10, css), "ring": (16, "rgba(0,0,0,0)")}[kind]
+    dots = {"show": True, "size": size, "space": 0, "fill": fill, "stroke": css, "width": 2}
+    return viser.uplot.Series(label=label, stroke="rgba(0,0,0,0)", points=dots)
