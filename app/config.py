@@ -18,3 +18,5 @@ class AppConfig:
     scene: str = DEFAULT_SCENE
     host: str = "127.0.0.1"  # the GUI's interface; 0.0.0.0 exposes it beyond this machine
     port: int = 8080
+    #: send every link's pose at every state, moved or not (viser's own update_cfg): the GUI benchmark's before
+    draw_every_pose: bool = False

@@ -57,6 +57,7 @@ GHOST_RGBA = (0.3, 0.55, 1.0, 0.35)
 SHOWN_MOVE_M = 0.001
 #: s between two top views on the wire: 10 a second, for the supervisor's >= 5 (issue 24)
 TOP_VIEW_PERIOD_S = 0.1
+TOP_VIEW_TITLE = "Balance from above (m): ZMP green, FZMP red, planned ZMP ring, preview's ZMP blue"
 #: support-force arrows: metres per newton
 ARROW_SCALE = 0.005
 #: a support is drawn (arrow, label, lit edge) above this force: its arrow would be under 0.05 mm
@@ -306,7 +307,7 @@ class Gui:
         # control-room thin client, CI) then still draws the live state at its rate
         s.configure_environment_map(None)
         s.configure_default_lights(enabled=True, cast_shadow=False)
-        s.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
+        s.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, position=(0.0, 0.4, 0.0))
         urdf = body.load()
         self.pose = Pose(urdf, body)
         # the robot in one colour whose opacity the "Translucent robot" toggle sets, the ghost in one translucent blue
@@ -404,7 +405,7 @@ class Gui:
             series=(viser.uplot.Series(label="x (m)"), *[_top_series(*s) for s in SERIES]),
             scales=_top_scales(self._top_ranges),
             legend={"show": False},
-            title="Balance from above (m): ZMP green, FZMP red, planned ZMP ring, preview's ZMP blue",
+            title=TOP_VIEW_TITLE,
             aspect=1.0,
         )
         with g.add_folder("View"):

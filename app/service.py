@@ -139,7 +139,10 @@ class App:
             session = owned.enter_context(open_session(self.cfg.endpoints))
             declare = owned.enter_context
             actions = ZenohActions(session, k, owned, self.log)
-            gui = Gui(server, self.scene, Body.of(self.robot), self.candidates, self.world.work_height, self.sup, actions)
+            gui = Gui(
+                server, self.scene, Body.of(self.robot), self.candidates, self.world.work_height, self.sup, actions,
+                every_pose=self.cfg.draw_every_pose,
+            )  # fmt: skip
             declare(session.declare_subscriber(k.state, self._store(schema.State, lambda m, _: self.sup.on_state(m))))
             declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))
             declare(session.declare_subscriber(k.status, self._store(schema.Status, lambda m, _: self.sup.on_status(m))))

@@ -195,7 +195,12 @@ def _app(args) -> int:
     from app.service import App
 
     cfg = AppConfig(
-        endpoints=_endpoints(args, AppConfig.endpoints), prefix=args.prefix, scene=args.scene, host=args.host, port=args.port
+        endpoints=_endpoints(args, AppConfig.endpoints),
+        prefix=args.prefix,
+        scene=args.scene,
+        host=args.host,
+        port=args.port,
+        draw_every_pose=args.draw_every_pose,
     )
     return _until_signal(App(cfg).run)
 
@@ -336,6 +341,14 @@ def _gui_args(p: argparse.ArgumentParser, host: bool = True) -> None:
     p.add_argument("--port", type=int, default=c.port, help="GUI port (default %(default)s); a busy port is an error")
 
 
+def _draw_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--draw-every-pose",
+        action="store_true",
+        help="send every link's pose at every state, not only the links that moved visibly (the GUI benchmark's before)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="glovebox", description="Contact-implicit glovebox supervisor")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -377,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", default=DEFAULT_SCENE, help=SCENE)
     _zenoh_args(p)
     _gui_args(p)
+    _draw_args(p)
     p.set_defaults(run=_app)
 
     p = sub.add_parser("record", help="record every message under the prefix into recordings/*.mcap")
@@ -445,6 +459,7 @@ def main(argv: list[str] | None = None) -> int:
         help="plain tcp, no certificates, no access control: anyone who reaches the router commands the robot",
     )
     _gui_args(p)
+    _draw_args(p)
     p.add_argument("--no-record", action="store_true", help="do not record the session")
     p.add_argument(
         "--recordings", default=str(RecordConfig.out), help="directory for the session's MCAP file (default %(default)s)"

@@ -142,7 +142,7 @@ def up(args) -> int:
     planner = [*base, "planner", *solver, "--prefix", args.prefix, "--connect", router, *secure]
     planner += _forward(args, ["rate", "segment_time", "let_cpus_sleep"])
     app = [*base, "app", "--scene", args.scene, "--prefix", args.prefix, "--connect", router, *secure]
-    app += ["--host", args.host, "--port", str(args.port)]
+    app += ["--host", args.host, "--port", str(args.port), *_forward(args, ["draw_every_pose"])]
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

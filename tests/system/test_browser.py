@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.gui import GIZMO_SCALE
+from app.gui import GIZMO_SCALE, SEE_THROUGH, TOP_VIEW_TITLE
+from app.palette import GREEN, RED
+from app.topview import SERIES
 from app.users import FIRST
 from glovebox.harness import (
     FLAGS,
@@ -84,6 +86,37 @@ def _updates(frames, name: str, prop: str, t0: float, t1: float) -> list[np.ndar
         if t0 <= t <= t1 and name.encode() in meta:
             batch = msgspec.msgpack.decode(meta)
             walk(batch, viser_buffers(frame, batch["binaryBufferLengths"]), out)
+    return out
+
+
+def _messages(frames, t0: float = -np.inf, t1: float = np.inf):
+    """(receipt, message, buffers) of every message the page received between t0 and t1, decoded from
+    viser's websocket frames (a batch: msgpack, with an array a placeholder for a binary buffer after it)."""
+    import msgspec
+
+    for t, frame in frames:
+        if t0 <= t <= t1:
+            batch = msgspec.msgpack.decode(viser_metadata(frame))
+            buffers = viser_buffers(frame, batch["binaryBufferLengths"])
+            for m in batch.get("messages", []):
+                yield t, m, buffers
+
+
+def _array(value, buffers) -> np.ndarray:
+    return np.frombuffer(buffers[value["__binary_index"]], value["dtype"])
+
+
+def _top_view(frames, t0: float, t1: float) -> list[tuple[float, list[np.ndarray]]]:
+    """(receipt, [x, y_1, …]) of each top view the page received between t0 and t1: the uPlot titled as
+    the GUI's top view, its data as sent when it was made and in every update of it."""
+    uuid, out = None, []
+    for t, m, buffers in _messages(frames):
+        props = m.get("props") if isinstance(m.get("props"), dict) else {}
+        if str(props.get("title", "")).startswith(TOP_VIEW_TITLE):
+            uuid = m["uuid"]
+        updates = m.get("updates") if m.get("uuid") == uuid else None
+        if uuid is not None and isinstance(updates, dict) and "data" in updates and t0 <= t <= t1:
+            out.append((t, [_array(v, buffers) for v in updates["data"]]))
     return out
 
 
@@ -274,14 +307,14 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
     world, scene = valkyrie, valkyrie.scene
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     stack = Stack(tmp_path, segment_time=0.8, up=("--scene", "valkyrie"))
-    received = []  # the metadata of every batch the page receives
+    frames = []  # (receipt, time.time() s, frame) of every websocket frame the page receives: the bus's clock
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
             page = browser.new_page(viewport=VIEW)
             page.on(
                 "websocket",
-                lambda ws: ws.on("framereceived", lambda f: isinstance(f, bytes) and received.append(viser_metadata(f))),
+                lambda ws: ws.on("framereceived", lambda f: isinstance(f, bytes) and frames.append((time.time(), f))),
             )
             try:
                 log_in(page, up_login(stack.logs["up"]))
@@ -289,11 +322,12 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 page.get_by_text("IDLE", exact=True).wait_for(timeout=10_000)
                 time.sleep(1.5)
                 # Valkyrie's own meshes, under the live robot and the ghost
-                sent = b"".join(received)
+                sent = b"".join(viser_metadata(f) for _, f in frames)
                 for link in VALKYRIE_LINKS:
                     assert b"/robot/" in sent and link.encode() in sent, link
                 assert b"/ghost/" in sent and b"left_port" in sent and b"right_port" in sent
                 page.screenshot(path=ARTIFACTS / "valkyrie-1-loaded.png")
+                _overlay_in_view(page, world, frames, schema.unpack(stack.states[-1].zmp, 2))
 
                 z, off = world.work_height, GIZMO_SCALE / 4
                 start = np.array([*scene.object_start, z])
@@ -314,6 +348,8 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 page.screenshot(path=ARTIFACTS / "valkyrie-3-executing.png")
                 page.get_by_text(re.compile(r"executed: the bar ended at")).first.wait_for(timeout=30_000)
                 assert stack.states[-1].mode == "IDLE", (stack.states[-1].mode, stack.states[-1].fault)
+                moving = [st.stamp_ns / 1e9 for st in stack.states if st.mode == "EXECUTING"]
+                _top_view_in_motion(frames, world, moving[0], moving[-1])
                 ended = schema.unpack(stack.states[-1].object, 3)
                 assert np.linalg.norm(ended[:2] - goal) <= scene.goal_tolerance, ended
                 assert abs(ended[2] - z) <= scene.goal_tolerance, ended  # at the working height
@@ -326,6 +362,68 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
     finally:
         stack.close()
     _valkyrie_recording_reads_back(tmp_path, world, plan)
+
+
+def _tinted(color, share: float = 1 / 3):
+    """A test for pixels `color` colours: its own channel over the other two by `share` of its own margin at
+    least. A third keeps the safe circle (GREEN) seen through the translucent robot (SEE_THROUGH of a grey) and
+    under the reach map's red squares (30 %), and leaves out those squares' green (30 % GREEN) over the floor."""
+    c = int(np.argmax(color))
+    margin = share * (color[c] - max(v for i, v in enumerate(color) if i != c))
+    return lambda rgb: rgb[..., c].astype(int) - np.delete(rgb, c, axis=-1).max(axis=-1).astype(int) > margin
+
+
+def _overlay_in_view(page, world, frames, zmp: np.ndarray) -> None:
+    """From the default camera, the floor overlay is not hidden: every mesh of the live robot reaches the page
+    translucent (its messages), and the safe circle and the ZMP marker show green where the camera projects
+    them (the screenshot), the support polygon dark along its edges."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    robot = [m for _, m, _ in _messages(frames) if str(m.get("name", "")).startswith("/robot/")]
+    opacities = [m["props"]["opacity"] for m in robot if isinstance(m.get("props"), dict) and "opacity" in m["props"]]
+    assert len(opacities) > 40 and max(opacities) == SEE_THROUGH, opacities  # the URDF's visual meshes, all see-through
+    rgb = np.asarray(Image.open(BytesIO(page.screenshot())).convert("RGB"))
+    scene, half = world.scene, 4  # px: the 2-px lines, and the projection's rounding
+
+    def near(p, test) -> bool:
+        u, v = (int(round(c)) for c in pixel(p, world))
+        return bool(test(rgb[max(v - half, 0) : v + half + 1, max(u - half, 0) : u + half + 1]).any())
+
+    a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ring = np.column_stack(
+        [scene.zmp_desired[0] + scene.safe_radius * np.cos(a), scene.zmp_desired[1] + scene.safe_radius * np.sin(a)]
+    )
+    seen = [near([*p, 0.0], _tinted(GREEN)) for p in ring]
+    # three quarters: where a foot and a reach square both lie over the circle, the two layers' tint is under the test's
+    assert sum(seen) >= 12, f"the safe circle shows at {sum(seen)} of 16 points: {seen}"
+    # the FZMP's marker (RED) is drawn over the ZMP's where the two are one, as at rest
+    assert near([*zmp, 0.0], lambda x: _tinted(GREEN)(x) | _tinted(RED)(x)), f"the ZMP marker at {zmp} does not show"
+    v = scene.support_polygon
+    edges = (v + np.roll(v, -1, axis=0)) / 2
+    dark = [near([*p, 0.0], lambda x: x.max(axis=-1) < 140) for p in edges]
+    assert all(dark), f"the support polygon's edges show at {dark}"
+
+
+def _top_view_in_motion(frames, world, t0: float, t1: float) -> None:
+    """During the motion (t0 to t1, the bridge's clock, s) the page received the top view at least 5 times a
+    second, each with the scene's safe circle and the ZMP inside it."""
+    scene = world.scene
+    views = _top_view(frames, t0, t1)
+    rate = len(views) / (t1 - t0)
+    assert rate >= 5, f"{len(views)} top views in the {t1 - t0:.1f} s motion: {rate:.1f}/s"
+    labels = [label for label, _, _ in SERIES]
+    zmp_at, circle_at = 1 + labels.index("ZMP"), 1 + labels.index("safe circle r_s")
+    for _, data in views:
+        x, zmp, circle = data[0], data[zmp_at], data[circle_at]
+        (i,) = np.nonzero(np.isfinite(zmp))
+        assert len(i) == 1, i
+        far = np.linalg.norm([x[i[0]], zmp[i[0]]] - scene.zmp_desired)
+        assert far <= scene.safe_radius, f"the top view's ZMP {far:.4f} m from the centre, r_s {scene.safe_radius}"
+        ok = np.isfinite(circle)
+        r = np.hypot(x[ok] - scene.zmp_desired[0], circle[ok] - scene.zmp_desired[1])
+        np.testing.assert_allclose(r, scene.safe_radius, atol=1e-9)
 
 
 def _valkyrie_recording_reads_back(tmp_path, world, plan) -> None:
