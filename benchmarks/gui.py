@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.gui import GIZMO_SCALE
+from app.gui import GIZMO_SCALE, TOP_VIEW_TITLE
 from benchmarks.markdown import write_section
 from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, pixel, up_login, viser_metadata, wait_for
 from planner.world import load_world
@@ -46,13 +46,32 @@ WATCH = """() => {
 }"""
 
 
+#: s of the motion over which the page's updates are counted (less if the motion ends sooner)
+COUNT_S = 3.0
 #: where the drags go, from the bar's start (m): the paper's path end; on Valkyrie 15 cm forward,
 #: which it reaches leaning on both rims (~250 N each), so each preview plans the lean and the
 #: execution whose live rates are measured carries it
 FORWARD = {"paper": None, "valkyrie": np.array([0.0, 0.15])}
 
 
-def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "paper") -> dict:
+def top_view_updates(meta: bytes, uuid: list[str]) -> int:
+    """How many updates of the top view's data one batch carries; `uuid` is [the top view's], found in the
+    batch that makes it (by its title)."""
+    import msgspec
+
+    if not uuid and TOP_VIEW_TITLE.encode() not in meta:
+        return 0
+    n = 0
+    for m in msgspec.msgpack.decode(meta).get("messages", []):
+        props = m.get("props") if isinstance(m.get("props"), dict) else {}
+        if props.get("title") == TOP_VIEW_TITLE:
+            uuid[:] = [m["uuid"]]
+        if uuid and m.get("uuid") == uuid[0] and isinstance(m.get("updates"), dict) and "data" in m["updates"]:
+            n += 1
+    return n
+
+
+def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "paper", every_pose: bool = False) -> dict:
     from playwright.sync_api import sync_playwright
 
     world = load_world(scene_name)
@@ -65,7 +84,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
         segment_time=PlannerConfig().segment_s,
         watchdog_ms=None,
         ride_through_ms=None,
-        up=("--solver", solver, "--scene", scene_name),
+        up=("--solver", solver, "--scene", scene_name, *(["--draw-every-pose"] if every_pose else [])),
     )
     port = stack.gui_port
     parts = []
@@ -81,10 +100,15 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             browser = p.chromium.launch(executable_path=chromium(), headless=True, args=FLAGS)
             page = browser.new_page(viewport=VIEW)
             frames = []  # arrivals of the app's batches that carry the live status (one per refresh)
+            tops, top_uuid = [], []  # arrivals of the top view's updates
 
             def on_frame(payload) -> None:
-                if isinstance(payload, bytes) and b"bridge state" in viser_metadata(payload):
+                if not isinstance(payload, bytes):
+                    return
+                meta = viser_metadata(payload)
+                if b"bridge state" in meta:
                     frames.append(time.monotonic())
+                tops.extend([time.monotonic()] * top_view_updates(meta, top_uuid))
 
             page.on("websocket", lambda ws: ws.on("framereceived", on_frame))
             log_in(page, up_login(stack.logs["up"]))  # the first supervisor's URL; its cookie, then the page asked for
@@ -110,14 +134,15 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             page.get_by_role("button", name="Approve").click()
             # the paper path's end is beyond the reach: approving a plan that ends short takes its confirmation
             confirm = page.get_by_role("button", name=re.compile(r"Approve, \d+\.\d cm short"))
-            executing = page.get_by_text("EXECUTING", exact=True)
-            wait_for(lambda: confirm.is_visible() or executing.is_visible(), 10, "the confirmation, or the execution")
+            # counted over the bridge's motion, on the bus: a page that lags shows EXECUTING late, or after the end
+            wait_for(lambda: confirm.is_visible() or stack.state.mode == "EXECUTING", 10, "the confirmation, or the motion")
             if confirm.is_visible():
                 confirm.click()
-            executing.wait_for(timeout=10_000)
+            wait_for(lambda: stack.state.mode == "EXECUTING", 10, "the bridge to execute")
             (n0, f0), t0 = page.evaluate("[window.__live.length, window.__frames]"), time.monotonic()
             s0 = stack.state
-            time.sleep(3.0)
+            while time.monotonic() - t0 < COUNT_S and stack.state.mode == "EXECUTING":
+                time.sleep(0.01)
             n1, f1 = page.evaluate("[window.__live.length, window.__frames]")
             t1 = time.monotonic()
             s1 = stack.state  # the rates are of a moving robot only if the bridge executed throughout
@@ -126,6 +151,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             motion += f", commands refused: {refused}" if refused else ""
             live, fps = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
             ws_hz = sum(t0 <= t <= t1 for t in frames) / (t1 - t0)
+            top_hz = sum(t0 <= t <= t1 for t in tops) / (t1 - t0)
             browser.close()
     finally:
         stack.close()
@@ -136,6 +162,8 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
         "latency": np.array(latency),
         "live_hz": live,
         "ws_hz": ws_hz,
+        "top_hz": top_hz,
+        "every_pose": every_pose,
         "fps": fps,
         "motion": motion,
         "parts": np.median(np.array(parts), axis=0),
@@ -148,8 +176,15 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         # the alternative for a browser without a GPU: viser's own URL option, drawing at half resolution
-        runs = (("sqp", "", "paper"), ("sqp", "?fixedDpr=0.5", "paper"), ("ipopt", "", "paper"), ("sqp", "", "valkyrie"))
-        rows = [run(solver, args.drags, Path(d), query, scene) for solver, query, scene in runs]
+        # Valkyrie twice: links sent only where they moved (the product), and every link at every state (before)
+        runs = (
+            ("sqp", "", "paper", False),
+            ("sqp", "?fixedDpr=0.5", "paper", False),
+            ("ipopt", "", "paper", False),
+            ("sqp", "", "valkyrie", False),
+            ("sqp", "", "valkyrie", True),
+        )
+        rows = [run(solver, args.drags, Path(d), query, scene, every) for solver, query, scene, every in runs]
     lines = [
         f"`python -m benchmarks.gui --drags {args.drags}`, {time.strftime('%Y-%m-%d')}. Headless Chromium (software WebGL),",
         "`glovebox up` with the paper scene (each drag plans the paper's 9 waypoints from the start), and with",
@@ -158,23 +193,24 @@ def main() -> None:
         "",
         "| scene | planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
-        "| live status batches on the wire (1/s) | status text updates in the page (1/s) | browser frames (1/s) "
-        "| the bridge over those 3 s (mode, phase) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| live status batches on the wire (1/s) | top views on the wire (1/s) | status text updates in the page (1/s) "
+        "| browser frames (1/s) | the bridge over the count (mode, phase) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
         a, b, c = r["parts"]
         page = f"`{r['query']}`" if r["query"] else "default"
+        page += ", `--draw-every-pose` (before)" if r["every_pose"] else ""
         cells = [
             r["scene"],
             f"`--solver {r['solver']}`",
             page,
             *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c)),
         ]
-        rates = [f"{r['ws_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}", r["motion"]]
+        rates = [f"{r['ws_hz']:.1f}", f"{r['top_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}", r["motion"]]
         lines.append("| " + " | ".join([*cells, *rates]) + " |")
-    ours, half, ipopt, valkyrie = rows
+    ours, half, ipopt, valkyrie, before = rows
     sqp = np.median(ours["latency"])
     v_sqp = np.median(valkyrie["latency"])
     lines += [
@@ -188,6 +224,12 @@ def main() -> None:
         f"Valkyrie beside the paper scene: release → preview {v_sqp:.0f} ms against {sqp:.0f} ms "
         + f"({v_sqp / sqp:.1f}x); browser frames {valkyrie['fps']:.1f}/s against {ours['fps']:.1f}/s "
         + f"({valkyrie['fps'] / ours['fps']:.2f}x); status text {valkyrie['live_hz']:.1f}/s against {ours['live_hz']:.1f}/s.",
+        "Valkyrie, links sent only where they moved / every link at every state (before): status text in the page "
+        + f"{valkyrie['live_hz']:.1f} / {before['live_hz']:.1f}/s ({valkyrie['live_hz'] / max(before['live_hz'], 1e-9):.2f}x), "
+        + f"browser frames {valkyrie['fps']:.1f} / {before['fps']:.1f}/s, top views on the wire {valkyrie['top_hz']:.1f} / "
+        + f"{before['top_hz']:.1f}/s; target status and top view >= 5/s in the page: "
+        + ("met" if min(valkyrie["live_hz"], valkyrie["top_hz"]) >= 5 else "**not met**")
+        + f"; release -> preview shown {v_sqp:.0f} / {np.median(before['latency']):.0f} ms.",
     ]
     text = "\n".join(lines)
     print(text)

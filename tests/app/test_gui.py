@@ -255,3 +255,42 @@ def test_valkyrie_is_drawn_in_its_own_meshes_where_pinocchio_has_it(valkyrie):
         np.testing.assert_allclose(np.linalg.norm(rim - center, axis=1), w.scene.ports["left"].radius, atol=1e-6)
     finally:
         server.stop()
+
+
+def test_a_link_pose_goes_out_only_when_it_moved_visibly(gui):
+    """Under SHOWN_MOVE_M nothing is sent again; a visible move sends the links it moved, and the drawn
+    robot ends where the model has it, within a chain's tolerances."""
+    from app.gui import SHOWN_MOVE_M
+
+    g, sup, _ = gui
+    q = np.zeros(g.pose.index.size)
+    first = g.pose_robot(g.pose(q))
+    assert first == len(g.pose_robot.sent)  # the first pose: every frame
+    tiny = SHOWN_MOVE_M / g.pose_robot.lever / 10  # rad: a tenth of the tolerance at the robot's extent
+    assert g.pose_robot(g.pose(q + tiny)) == 0
+    sent = g.pose_robot(g.pose(q + 0.2))
+    assert 0 < sent <= len(g.pose_robot.sent)
+    model = g.pose_robot.model
+    for joint, frame in zip(g.robot._joint_map_values, g.robot._joint_frames):
+        t = model.get_transform(joint.child, joint.parent, collision_geometry=g.pose_robot.collision)
+        np.testing.assert_allclose(frame.position, t[:3, 3], atol=SHOWN_MOVE_M)
+    # the benchmark's before: every frame, every time
+    g.pose_robot.every = True
+    assert g.pose_robot(g.pose(q + 0.2)) == len(g.pose_robot.sent)
+
+
+def test_the_top_view_draws_the_states_zmp_and_the_scene_circle(gui):
+    from app.topview import SERIES
+
+    g, sup, _ = gui
+    sup.on_state(_state())
+    g._top_view_due = 0.0
+    g.refresh()
+    data = g.top_view.data
+    labels = [label for label, _, _ in SERIES]
+    x, zmp = data[0], data[1 + labels.index("ZMP")]
+    np.testing.assert_allclose([x[np.isfinite(zmp)][0], zmp[np.isfinite(zmp)][0]], sup.live.zmp)
+    circle = data[1 + labels.index("safe circle r_s")]
+    ok = np.isfinite(circle)
+    np.testing.assert_allclose(np.hypot(x[ok] - g.scene.zmp_desired[0], circle[ok] - g.scene.zmp_desired[1]), g.scene.safe_radius)
+    assert g.top_views >= 1
