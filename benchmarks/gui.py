@@ -12,7 +12,11 @@
   figures with its visual meshes in the page, each drag 15 cm forward, leaning (FORWARD).
 - State → browser: while a plan executes, how many of the app's batches with the
   live status arrive a second (the bridge publishes state at 100 Hz; the app draws
-  at 25 Hz), and how many times a second the status text changes in the page.
+  at 25 Hz), and how many times a second the status text changes in the page; the
+  same for the top view (its updates on the wire, and new data drawn in the page, by
+  viser's uPlot testpoint), counted over the bridge's motion as the bus sees it.
+- Draw only what moved: Valkyrie again with `--draw-every-pose` (every link's pose at
+  every state, as viser's update_cfg sends it), the before, in the same run.
 """
 
 from __future__ import annotations
@@ -31,9 +35,18 @@ from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, p
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 
-WATCH = """() => {
-  window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0;
-  const frame = () => { window.__frames++; requestAnimationFrame(frame); }; requestAnimationFrame(frame);
+WATCH = """(title) => {
+  window.__release = []; window.__seen = []; window.__live = []; window.__frames = 0; window.__tops = 0;
+  // the top view's uPlot (viser's testpoints, by its title): a new data array drawn, counted once a frame
+  let lastTop = null;
+  const top = () => {
+    const plots = (window.__viserTestpoints && window.__viserTestpoints.uplots) || {};
+    for (const k in plots) {
+      const c = plots[k].chart, t = c.root.querySelector('.u-title');
+      if (t && t.textContent === title && c.data !== lastTop) { lastTop = c.data; window.__tops++; }
+    }
+  };
+  const frame = () => { window.__frames++; top(); requestAnimationFrame(frame); }; requestAnimationFrame(frame);
   document.addEventListener('pointerup', () => window.__release.push(Date.now()), true);
   let last = '', lastLive = '';
   new MutationObserver(() => {
@@ -116,7 +129,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
                 wait_for(lambda: goto(page, f"http://127.0.0.1:{port}/{query}"), 60, "the GUI")
             page.get_by_text("planner alive · bridge alive").wait_for(timeout=60_000)
             time.sleep(1.5)
-            page.evaluate(WATCH)
+            page.evaluate(WATCH, TOP_VIEW_TITLE)
             forward = scene.path_displacement if FORWARD[scene_name] is None else FORWARD[scene_name]
             end = np.array([*(scene.object_start + forward), z])
             targets = [end + [0.01 * (k % 2), 0.0, 0.0] for k in range(drags + 1)]
@@ -139,11 +152,11 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             if confirm.is_visible():
                 confirm.click()
             wait_for(lambda: stack.state.mode == "EXECUTING", 10, "the bridge to execute")
-            (n0, f0), t0 = page.evaluate("[window.__live.length, window.__frames]"), time.monotonic()
+            (n0, f0, p0), t0 = page.evaluate("[window.__live.length, window.__frames, window.__tops]"), time.monotonic()
             s0 = stack.state
             while time.monotonic() - t0 < COUNT_S and stack.state.mode == "EXECUTING":
                 time.sleep(0.01)
-            n1, f1 = page.evaluate("[window.__live.length, window.__frames]")
+            n1, f1, p1 = page.evaluate("[window.__live.length, window.__frames, window.__tops]")
             t1 = time.monotonic()
             s1 = stack.state  # the rates are of a moving robot only if the bridge executed throughout
             motion = f"{s0.mode} {s0.phase:.2f} → {s1.mode} {s1.phase:.2f}" + (f" ({s1.fault})" if s1.fault else "")
@@ -152,6 +165,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             live, fps = (n1 - n0) / (t1 - t0), (f1 - f0) / (t1 - t0)
             ws_hz = sum(t0 <= t <= t1 for t in frames) / (t1 - t0)
             top_hz = sum(t0 <= t <= t1 for t in tops) / (t1 - t0)
+            top_page_hz = (p1 - p0) / (t1 - t0)
             browser.close()
     finally:
         stack.close()
@@ -163,6 +177,7 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
         "live_hz": live,
         "ws_hz": ws_hz,
         "top_hz": top_hz,
+        "top_page_hz": top_page_hz,
         "every_pose": every_pose,
         "fps": fps,
         "motion": motion,
@@ -194,8 +209,9 @@ def main() -> None:
         "| scene | planner | page | release → preview shown, median (ms) | p95 | max | of which: release → goal | goal → plan "
         "| plan → shown "
         "| live status batches on the wire (1/s) | top views on the wire (1/s) | status text updates in the page (1/s) "
+        "| top views drawn in the page (1/s) "
         "| browser frames (1/s) | the bridge over the count (mode, phase) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
@@ -208,7 +224,14 @@ def main() -> None:
             page,
             *(f"{x:.0f}" for x in (np.median(v), np.percentile(v, 95), v.max(), a, b, c)),
         ]
-        rates = [f"{r['ws_hz']:.1f}", f"{r['top_hz']:.1f}", f"{r['live_hz']:.1f}", f"{r['fps']:.1f}", r["motion"]]
+        rates = [
+            f"{r['ws_hz']:.1f}",
+            f"{r['top_hz']:.1f}",
+            f"{r['live_hz']:.1f}",
+            f"{r['top_page_hz']:.1f}",
+            f"{r['fps']:.1f}",
+            r["motion"],
+        ]
         lines.append("| " + " | ".join([*cells, *rates]) + " |")
     ours, half, ipopt, valkyrie, before = rows
     sqp = np.median(ours["latency"])
@@ -228,7 +251,8 @@ def main() -> None:
         + f"{valkyrie['live_hz']:.1f} / {before['live_hz']:.1f}/s ({valkyrie['live_hz'] / max(before['live_hz'], 1e-9):.2f}x), "
         + f"browser frames {valkyrie['fps']:.1f} / {before['fps']:.1f}/s, top views on the wire {valkyrie['top_hz']:.1f} / "
         + f"{before['top_hz']:.1f}/s; target status and top view >= 5/s in the page: "
-        + ("met" if min(valkyrie["live_hz"], valkyrie["top_hz"]) >= 5 else "**not met**")
+        + ("met" if min(valkyrie["live_hz"], valkyrie["top_page_hz"]) >= 5 else "**not met**")
+        + f" (top views drawn {valkyrie['top_page_hz']:.1f} / {before['top_page_hz']:.1f}/s)"
         + f"; release -> preview shown {v_sqp:.0f} / {np.median(before['latency']):.0f} ms.",
     ]
     text = "\n".join(lines)
