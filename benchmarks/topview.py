@@ -6,7 +6,7 @@ Each scene's GUI on a viser server with no browser, fed the bridge's states one 
 per state, the time to build and send the top view (`Gui._top_view`: the Balance, its
 aligned data, the message queued) and its bytes as viser sends them (the binary
 buffers: float64, one x and one y per series), against the same for the three live
-plots (`Gui._plots`, with a full 30 s history) and for the whole refresh.
+plots (`Gui._plots`, holding every state fed).
 """
 
 from __future__ import annotations
@@ -86,7 +86,8 @@ def main() -> None:
     rows = [run(s, args.states) for s in ("paper", "valkyrie")]
     lines = [
         f"`python -m benchmarks.topview --states {args.states}`, {time.strftime('%Y-%m-%d')}. The app's process, no browser;",
-        "per state, after the trails are full (40 points each) and the live plots hold 30 s.",
+        "per state; the trails full (40 points each) after the first 40, the live plots holding every state fed",
+        f"(up to {args.states}; the app keeps 600, 30 s at 20 a second).",
         "",
         "| scene | top view per state, median (ms) | p95 | top view bytes per update | x points | the three live plots per "
         "update, median (ms) | their bytes per update |",
