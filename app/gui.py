@@ -520,6 +520,8 @@ class Gui:
     def _released(self, event) -> None:
         client = event.client
         xy = np.asarray(self.gizmo.position[:2], float)
+        if event.phase == "start":
+            self.sup.begin_drag()
         if event.phase != "end":  # mid-drag: a drag goal, so the preview follows the mouse
             goal = self.sup.drag_goal(str(client.client_id), xy)
             if goal is not None:

@@ -278,6 +278,9 @@ class Supervisor:
         self.drags: set[int] = set()
         self._dragged: np.ndarray | None = None  # (2,) m, the target of the last drag goal
         self.dragging = False  # the current goal is a drag goal: its preview is drawn, never approved
+        #: a drag is under way: from its "start" to its release. A gizmo update that comes after the
+        #: release (viser's callbacks are not ordered) sends nothing, so the released goal stays current
+        self._drag_open = False
         self.approved_id = ""  # a preview is approved once; after that it is history
         self.executing_id = ""  # the approved plan the bridge was seen executing
         self.done: tuple[str, np.ndarray] | None = None  # the last plan executed to its end, and where the bar ended
@@ -412,6 +415,8 @@ class Supervisor:
         under DRAG_STEP_M, and none from a browser that may not command (its release says why).
         No time throttle: viser sends at most ~20 updates a second, and the planner plans only the newest."""
         with self.lock:
+            if not self._drag_open:
+                return None
             xy = np.asarray(xy, float).ravel()
             if self._dragged is not None and xy.shape == (2,) and np.linalg.norm(xy - self._dragged) < DRAG_STEP_M:
                 return None
@@ -421,6 +426,11 @@ class Supervisor:
             self._dragged = xy
             self.drags.add(goal.goal_id)
             return goal
+
+    def begin_drag(self) -> None:
+        """A drag of the gizmo starts: its updates may send drag goals until its release."""
+        with self.lock:
+            self._drag_open = True
 
     def release_goal(self, client: str, xy, drag: bool = False) -> schema.Goal | str:
         """The Goal to send for a gizmo released at xy (a drag goal mid-drag: `drag_goal`), or why none is sent.
@@ -439,7 +449,7 @@ class Supervisor:
             self.goal_id += 1
             self.goal, self.planning, self.dragging = xy, True, drag
             if not drag:
-                self._dragged = None
+                self._dragged, self._drag_open = None, False
             who = self.who_of(client)
             return schema.Goal(goal_id=self.goal_id, stamp_ns=time.time_ns(), target=schema.pack(xy), who=who, drag=drag)
 

@@ -10,6 +10,8 @@
   (`?fixedDpr=0.5`, viser's option for a browser without a GPU).
 - On Valkyrie (`--scene valkyrie`), beside the paper scene in the same run: the same
   figures with its visual meshes in the page, each drag 15 cm forward, leaning (FORWARD).
+- While dragging: one slow drag (3 s) to the first target, the previews on the wire and the end
+  bar's distinct places drawn in the page (decoded from its websocket frames), per second.
 - State → browser: while a plan executes, how many of the app's batches with the
   live status arrive a second (the bridge publishes state at 100 Hz; the app draws
   at 25 Hz), and how many times a second the status text changes in the page; the
@@ -31,7 +33,20 @@ import numpy as np
 
 from app.gui import GIZMO_SCALE, TOP_VIEW_TITLE
 from benchmarks.markdown import write_section
-from glovebox.harness import FLAGS, VIEW, Stack, chromium, drag, goto, log_in, pixel, up_login, viser_metadata, wait_for
+from glovebox.harness import (
+    FLAGS,
+    VIEW,
+    Stack,
+    chromium,
+    drag,
+    goto,
+    log_in,
+    pixel,
+    up_login,
+    viser_metadata,
+    viser_updates,
+    wait_for,
+)
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 
@@ -61,6 +76,9 @@ WATCH = """(title) => {
 
 #: s of the motion over which the page's updates are counted (less if the motion ends sooner)
 COUNT_S = 3.0
+#: the slow drag over which the previews that follow the mouse are counted: steps, and s between them
+#: (3 s in all, the mouse moving to the first target as a supervisor drags)
+SLOW_DRAG = (60, 0.05)
 #: where the drags go, from the bar's start (m): the paper's path end; on Valkyrie 15 cm forward,
 #: which it reaches leaning on both rims (~250 N each), so each preview plans the lean and the
 #: execution whose live rates are measured carries it
@@ -114,10 +132,14 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             page = browser.new_page(viewport=VIEW)
             frames = []  # arrivals of the app's batches that carry the live status (one per refresh)
             tops, top_uuid = [], []  # arrivals of the top view's updates
+            raw = []  # (arrival, frame) while the slow drag is counted, to decode the end bar's updates
+            counting: list[bool] = []  # [True] while it is
 
             def on_frame(payload) -> None:
                 if not isinstance(payload, bytes):
                     return
+                if counting:
+                    raw.append((time.monotonic(), payload))
                 meta = viser_metadata(payload)
                 if b"bridge state" in meta:
                     frames.append(time.monotonic())
@@ -134,8 +156,27 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
             end = np.array([*(scene.object_start + forward), z])
             targets = [end + [0.01 * (k % 2), 0.0, 0.0] for k in range(drags + 1)]
             here = np.array([*scene.object_start, z])
+            # a slow drag to the first target: the previews that follow the mouse, on the wire and drawn
+            # (the end bar's distinct places in the page), per second of the drag
+            counting = [True]
+            plans_before, goals_before, down = len(stamps["plan"]), len(stamps["goal"]), time.monotonic()
+            down_ms = time.time() * 1e3
+            drag(page, pixel(here + [off, off, 0], world), pixel(targets[0] + [off, off, 0], world), *SLOW_DRAG)
+            lifted, lifted_ms = time.monotonic(), time.time() * 1e3
+            counting.clear()
+            drag_s = lifted - down
+            wire_previews = sum(down_ms <= t <= lifted_ms for t in stamps["plan"][plans_before:]) / drag_s
+            # the page's input rate bounds the rest: a mouse move waits for a page that is drawing a frame
+            drag_goals = sum(down_ms <= t <= lifted_ms for t in stamps["goal"][goals_before:]) / drag_s
+            ends = {v.tobytes() for v in viser_updates(raw, "/preview_end", "points", down, lifted)}
+            drawn_previews = len(ends) / drag_s
+            raw.clear()
+            wait_for(lambda: page.evaluate("window.__seen.length") > 0, 30, "the slow drag's preview")
+            time.sleep(0.5)
+            page.evaluate("window.__seen = []; window.__release = []")
+            here = targets[0]
             latency = []
-            for k, target in enumerate(targets[:drags]):
+            for k, target in enumerate(targets[1 : drags + 1]):
                 drag(page, pixel(here + [off, off, 0], world), pixel(target + [off, off, 0], world))
                 wait_for(lambda k=k: page.evaluate("window.__seen.length") > k, 30, f"preview {k}")
                 release, seen = page.evaluate("[window.__release.at(-1), window.__seen.at(-1)]")
@@ -181,6 +222,10 @@ def run(solver: str, drags: int, tmp: Path, query: str = "", scene_name: str = "
         "every_pose": every_pose,
         "fps": fps,
         "motion": motion,
+        "drag_wire_hz": wire_previews,
+        "drag_goals_hz": drag_goals,
+        "drag_s": drag_s,
+        "drag_drawn_hz": drawn_previews,
         "parts": np.median(np.array(parts), axis=0),
     }
 
@@ -210,8 +255,9 @@ def main() -> None:
         "| plan → shown "
         "| live status batches on the wire (1/s) | top views on the wire (1/s) | status text updates in the page (1/s) "
         "| top views drawn in the page (1/s) "
-        "| browser frames (1/s) | the bridge over the count (mode, phase) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| browser frames (1/s) | the bridge over the count (mode, phase) "
+        "| while dragging: goals sent / previews on the wire / drawn in the page (1/s), over (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         v = r["latency"]
@@ -231,6 +277,7 @@ def main() -> None:
             f"{r['top_page_hz']:.1f}",
             f"{r['fps']:.1f}",
             r["motion"],
+            f"{r['drag_goals_hz']:.1f} / {r['drag_wire_hz']:.1f} / {r['drag_drawn_hz']:.1f}, over {r['drag_s']:.1f}",
         ]
         lines.append("| " + " | ".join([*cells, *rates]) + " |")
     ours, half, ipopt, valkyrie, before = rows
@@ -254,6 +301,13 @@ def main() -> None:
         + ("met" if min(valkyrie["live_hz"], valkyrie["top_page_hz"]) >= 5 else "**not met**")
         + f" (top views drawn {valkyrie['top_page_hz']:.1f} / {before['top_page_hz']:.1f}/s)"
         + f"; release -> preview shown {v_sqp:.0f} / {np.median(before['latency']):.0f} ms.",
+        f"Previews while dragging ({SLOW_DRAG[0]} mouse steps, {SLOW_DRAG[1] * 1e3:.0f} ms apart: a mouse move waits for the "
+        "page, so the drag lasts as long as its frames let it), drawn in the page: "
+        f"paper {ours['drag_drawn_hz']:.1f}/s (target >= 10: {'met' if ours['drag_drawn_hz'] >= 10 else '**not met**'}), "
+        f"Valkyrie {valkyrie['drag_drawn_hz']:.1f}/s "
+        f"(target >= 3: {'met' if valkyrie['drag_drawn_hz'] >= 3 else '**not met**'}); "
+        f"on the wire {ours['drag_wire_hz']:.1f} and {valkyrie['drag_wire_hz']:.1f}/s. Release -> preview targets "
+        f"<= 80 / 150 ms: {'met' if sqp <= 80 else '**not met**'} / {'met' if v_sqp <= 150 else '**not met**'}.",
     ]
     text = "\n".join(lines)
     print(text)

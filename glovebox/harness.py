@@ -149,6 +149,33 @@ def viser_buffers(frame: bytes, lengths) -> list[bytes]:
     return out
 
 
+def viser_updates(frames, name: str, prop: str, t0: float = -np.inf, t1: float = np.inf) -> list[np.ndarray]:
+    """The arrays of `prop` a page received for scene node `name` between t0 and t1, from (receipt, frame)
+    pairs of viser's websocket frames: its messages, batched as msgpack maps, an array a placeholder for
+    one of the binary buffers after them (viser_buffers)."""
+    import msgspec
+
+    def walk(x, buffers, out):
+        if isinstance(x, dict):
+            updates = x.get("updates") if x.get("name") == name else None
+            value = updates.get(prop) if isinstance(updates, dict) else None
+            if isinstance(value, dict) and "__binary_index" in value:
+                out.append(np.frombuffer(buffers[value["__binary_index"]], value["dtype"]))
+            for v in x.values():
+                walk(v, buffers, out)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v, buffers, out)
+
+    out = []
+    for t, frame in frames:
+        meta = viser_metadata(frame)
+        if t0 <= t <= t1 and name.encode() in meta:
+            batch = msgspec.msgpack.decode(meta)
+            walk(batch, viser_buffers(frame, batch["binaryBufferLengths"]), out)
+    return out
+
+
 def drag(page, a, b, steps: int = 25, pause: float = 0.02) -> None:
     """Press at pixel a, move to b in steps the browser sees as a drag (`pause` s each), release."""
     page.mouse.move(*a)

@@ -85,7 +85,7 @@ def test_the_holder_approves_the_current_preview(gui):
     g, sup, actions = gui
     sup.connected("1")
     g.gizmo.position = (0.05, 0.9, g.arm_z)
-    g._released(_event("1", phase="update"))
+    g._released(_event("1", phase="start"))
     g._released(_event("1", phase="update"))  # the mouse held still: no second drag goal
     (dragged,) = actions.goals
     assert dragged.drag and dragged.goal_id == 1
@@ -102,6 +102,8 @@ def test_the_holder_approves_the_current_preview(gui):
     sup.on_plan(_plan(dragged.goal_id))  # a late copy of the drag's: not the current goal's
     g.refresh()
     assert g.approve.disabled
+    g._released(_event("1", phase="update"))  # an update viser delivers after the release: nothing sent
+    assert actions.goals[-1] is goal
     sup.on_plan(_plan(goal.goal_id))
     g.refresh()
     assert not g.approve.disabled

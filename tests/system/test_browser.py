@@ -29,6 +29,7 @@ from glovebox.harness import (
     up_login,
     viser_buffers,
     viser_metadata,
+    viser_updates,
     wait_for,
 )
 from glovebox.harness import chromium as find_chromium
@@ -60,33 +61,6 @@ def up(tmp_path):
         yield stack
     finally:
         stack.close()
-
-
-def _updates(frames, name: str, prop: str, t0: float, t1: float) -> list[np.ndarray]:
-    """The arrays of `prop` the page received for scene node `name` between t0 and t1 (monotonic s),
-    decoded from viser's websocket frames: its messages, batched as msgpack maps, an array a
-    placeholder for one of the binary buffers after them."""
-    import msgspec
-
-    def walk(x, buffers, out):
-        if isinstance(x, dict):
-            updates = x.get("updates") if x.get("name") == name else None
-            value = updates.get(prop) if isinstance(updates, dict) else None
-            if isinstance(value, dict) and "__binary_index" in value:
-                out.append(np.frombuffer(buffers[value["__binary_index"]], value["dtype"]))
-            for v in x.values():
-                walk(v, buffers, out)
-        elif isinstance(x, list):
-            for v in x:
-                walk(v, buffers, out)
-
-    out = []
-    for t, frame in frames:
-        meta = viser_metadata(frame)
-        if t0 <= t <= t1 and name.encode() in meta:
-            batch = msgspec.msgpack.decode(meta)
-            walk(batch, viser_buffers(frame, batch["binaryBufferLengths"]), out)
-    return out
 
 
 def _messages(frames, t0: float = -np.inf, t1: float = np.inf):
@@ -189,7 +163,7 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
     during = [p for p in plans if down_ns < p.stamp_ns < lifted_ns]
     ends = [schema.unpack(p.closest, 2)[1] for p in during]
     assert len(during) >= 10 and ends[-1] - ends[0] > 0.1, ends  # ≥ 3 previews a second, moving forward with the mouse
-    drawn = [v.reshape(-1, 3).mean(axis=0)[1] for v in _updates(frames, "/preview_end", "points", down, lifted)]
+    drawn = [v.reshape(-1, 3).mean(axis=0)[1] for v in viser_updates(frames, "/preview_end", "points", down, lifted)]
     assert len(set(drawn)) >= 5 and max(drawn) - min(drawn) > 0.1, drawn  # in the page: the end bar moved forward
 
     # 3. a preview is shown, for the goal where the mouse left the gizmo: it reaches it, green
