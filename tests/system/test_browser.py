@@ -56,7 +56,10 @@ def _fzmp(text: str) -> float:
 @pytest.fixture
 def up(tmp_path):
     """`glovebox up` (bridge, planner, app, recorder), first run in its $GLOVEBOX_HOME, and a probe on its bus."""
-    stack = Stack(tmp_path, segment_time=1.5, up=())  # the short plan's motion outlasts a loaded runner's click
+    # the short plan's motion outlasts a lagging page's click: in software WebGL a click waits for the
+    # page's frame, and with the translucent robot and the top view an Abort has reached the bridge
+    # 6.9-8.4 s after it (1.5 s segments ended the motion first; a real supervisor has the E-STOP)
+    stack = Stack(tmp_path, segment_time=3.0, up=())
     try:
         yield stack
     finally:
@@ -190,7 +193,7 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
     page.screenshot(path=ARTIFACTS / "3-executing.png")
 
     # 6. to its end: the heading says IDLE, the plan is done and its ghost gone, and the bar is at the target
-    page.get_by_text("IDLE", exact=True).wait_for(timeout=30_000)
+    page.get_by_text("IDLE", exact=True).wait_for(timeout=90_000)
     page.get_by_text(re.compile(r"executed: the bar ended at \(.*\), \d\.\d cm from the target")).first.wait_for(timeout=5_000)
     body = page.inner_text("body")
     assert re.search(r"done: plan \S+ executed: the bar ended", body), body  # the plan is marked done...
