@@ -149,18 +149,34 @@ def viser_buffers(frame: bytes, lengths) -> list[bytes]:
     return out
 
 
-def viser_updates(frames, name: str, prop: str, t0: float = -np.inf, t1: float = np.inf) -> list[np.ndarray]:
-    """The arrays of `prop` a page received for scene node `name` between t0 and t1, from (receipt, frame)
-    pairs of viser's websocket frames: its messages, batched as msgpack maps, an array a placeholder for
-    one of the binary buffers after them (viser_buffers)."""
+def viser_messages(frames, t0: float = -np.inf, t1: float = np.inf):
+    """(receipt, message, buffers) of every message in (receipt, frame) pairs of viser's websocket frames
+    received between t0 and t1: a batch is msgpack, an array in it a placeholder for one of the binary
+    buffers after it (viser_buffers)."""
     import msgspec
+
+    for t, frame in frames:
+        if t0 <= t <= t1:
+            batch = msgspec.msgpack.decode(viser_metadata(frame))
+            buffers = viser_buffers(frame, batch["binaryBufferLengths"])
+            for m in batch.get("messages", []):
+                yield t, m, buffers
+
+
+def viser_array(value: dict, buffers: list[bytes]) -> np.ndarray:
+    """The array a message's placeholder ({"__binary_index": i, "dtype": …}) stands for."""
+    return np.frombuffer(buffers[value["__binary_index"]], value["dtype"])
+
+
+def viser_updates(frames, name: str, prop: str, t0: float = -np.inf, t1: float = np.inf) -> list[np.ndarray]:
+    """The arrays of `prop` a page received for scene node `name` between t0 and t1 (viser_messages)."""
 
     def walk(x, buffers, out):
         if isinstance(x, dict):
             updates = x.get("updates") if x.get("name") == name else None
             value = updates.get(prop) if isinstance(updates, dict) else None
             if isinstance(value, dict) and "__binary_index" in value:
-                out.append(np.frombuffer(buffers[value["__binary_index"]], value["dtype"]))
+                out.append(viser_array(value, buffers))
             for v in x.values():
                 walk(v, buffers, out)
         elif isinstance(x, list):
@@ -168,11 +184,9 @@ def viser_updates(frames, name: str, prop: str, t0: float = -np.inf, t1: float =
                 walk(v, buffers, out)
 
     out = []
-    for t, frame in frames:
-        meta = viser_metadata(frame)
-        if t0 <= t <= t1 and name.encode() in meta:
-            batch = msgspec.msgpack.decode(meta)
-            walk(batch, viser_buffers(frame, batch["binaryBufferLengths"]), out)
+    named = [(t, frame) for t, frame in frames if name.encode() in viser_metadata(frame)]
+    for _, m, buffers in viser_messages(named, t0, t1):
+        walk(m, buffers, out)
     return out
 
 

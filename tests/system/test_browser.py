@@ -27,7 +27,8 @@ from glovebox.harness import (
     log_in,
     pixel,
     up_login,
-    viser_buffers,
+    viser_array,
+    viser_messages,
     viser_metadata,
     viser_updates,
     wait_for,
@@ -66,34 +67,17 @@ def up(tmp_path):
         stack.close()
 
 
-def _messages(frames, t0: float = -np.inf, t1: float = np.inf):
-    """(receipt, message, buffers) of every message the page received between t0 and t1, decoded from
-    viser's websocket frames (a batch: msgpack, with an array a placeholder for a binary buffer after it)."""
-    import msgspec
-
-    for t, frame in frames:
-        if t0 <= t <= t1:
-            batch = msgspec.msgpack.decode(viser_metadata(frame))
-            buffers = viser_buffers(frame, batch["binaryBufferLengths"])
-            for m in batch.get("messages", []):
-                yield t, m, buffers
-
-
-def _array(value, buffers) -> np.ndarray:
-    return np.frombuffer(buffers[value["__binary_index"]], value["dtype"])
-
-
 def _top_view(frames, t0: float, t1: float) -> list[tuple[float, list[np.ndarray]]]:
     """(receipt, [x, y_1, …]) of each top view the page received between t0 and t1: the uPlot titled as
     the GUI's top view, its data as sent when it was made and in every update of it."""
     uuid, out = None, []
-    for t, m, buffers in _messages(frames):
+    for t, m, buffers in viser_messages(frames):
         props = m.get("props") if isinstance(m.get("props"), dict) else {}
         if str(props.get("title", "")).startswith(TOP_VIEW_TITLE):
             uuid = m["uuid"]
         updates = m.get("updates") if m.get("uuid") == uuid else None
         if uuid is not None and isinstance(updates, dict) and "data" in updates and t0 <= t <= t1:
-            out.append((t, [_array(v, buffers) for v in updates["data"]]))
+            out.append((t, [viser_array(v, buffers) for v in updates["data"]]))
     return out
 
 
@@ -358,7 +342,7 @@ def _overlay_in_view(page, world, frames, zmp: np.ndarray) -> None:
 
     from PIL import Image
 
-    robot = [m for _, m, _ in _messages(frames) if str(m.get("name", "")).startswith("/robot/")]
+    robot = [m for _, m, _ in viser_messages(frames) if str(m.get("name", "")).startswith("/robot/")]
     opacities = [m["props"]["opacity"] for m in robot if isinstance(m.get("props"), dict) and "opacity" in m["props"]]
     assert len(opacities) > 40 and max(opacities) == SEE_THROUGH, opacities  # the URDF's visual meshes, all see-through
     rgb = np.asarray(Image.open(BytesIO(page.screenshot())).convert("RGB"))
