@@ -34,6 +34,7 @@ def test_previews_follow_a_drag_and_the_release_is_answered_from_the_drags_plan(
             _put(stack, k, list(xy), drag=True)
             time.sleep(0.01)
         wait_for(lambda: any(p.goal_id == len(path) for p in stack.plans[n:]), 30, "the last drag goal's preview")
+        assert stack.state.mode == "IDLE" and stack.cmds == 0  # 40 previews moved nothing: none was approved
         during = [p for p in stack.plans[n:] if p.goal_id <= len(path)]
         ids = [p.goal_id for p in during]
         print(f"{len(during)} previews for a drag of {len(path)} goals in 0.4 s: {ids}")
