@@ -376,12 +376,40 @@ class Stack:
         assert len(replies) == 1 and replies[0].ok is not None, replies
         return schema.decode(schema.ApproveReply, replies[0].ok.payload.to_bytes())
 
-    def wait_mode(self, mode: str, timeout: float = 10.0) -> schema.State:
-        return wait_for(lambda: self.state if self.state.mode == mode else None, timeout, f"bridge mode {mode}")
+    def mark(self) -> int:
+        """Where the bridge's states stand now: a `since` for wait_mode."""
+        with self.lock:
+            return len(self.states)
+
+    def wait_mode(self, mode: str, timeout: float = 10.0, since: int | None = None) -> schema.State:
+        """The bridge in `mode` now, or (given `since`, a mark()) in any state received after the mark:
+        a mode held for a motion's few seconds is missed by a test thread busy elsewhere that long (a
+        browser click waits for its frames in software WebGL), never by the record."""
+
+        def seen():
+            if since is None:
+                return self.state if self.state.mode == mode else None
+            with self.lock:
+                return next((s for s in self.states[since:] if s.mode == mode), None)
+
+        try:
+            return wait_for(seen, timeout, f"bridge mode {mode}")
+        except AssertionError as exc:  # a failure seen once on a loaded runner must say what happened instead
+            raise AssertionError(f"{exc}; {self.told()}") from None
+
+    def told(self, last: int = 8) -> str:
+        """The bridge's mode and fault now, and the last status lines on the bus: what a failed wait saw."""
+        with self.lock:
+            s = self.states[-1] if self.states else None
+        lines = "; ".join(f"{m.process}: {m.text}" for m in self.statuses[-last:])
+        return f"the bridge is {s.mode if s else 'silent'} ({s.fault if s else ''}); last statuses: {lines}"
 
     def wait_done(self, timeout: float) -> schema.State:
         """Until the bridge leaves ARMED/EXECUTING: IDLE at the end of the plan, or a hold."""
-        return wait_for(lambda: self.state if self.state.mode not in MOVING else None, timeout, "the execution to end")
+        try:
+            return wait_for(lambda: self.state if self.state.mode not in MOVING else None, timeout, "the execution to end")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; {self.told()}") from None
 
     def kill(self, name: str, sig=signal.SIGKILL) -> None:
         self.procs[name].send_signal(sig)

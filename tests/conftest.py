@@ -23,7 +23,7 @@ from planner.world import load_world
 from tests.planners import fresh
 
 TESTS = Path(__file__).resolve().parent
-VALKYRIE_FIXTURES = {"valkyrie", "valkyrie_world", "valkyrie_planner"}
+VALKYRIE_FIXTURES = {"valkyrie", "valkyrie_world", "valkyrie_planner", "valkyrie_compiled"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -88,6 +88,15 @@ def valkyrie_world():
 def valkyrie_planner(valkyrie_world):
     """Valkyrie's planner, one a session: module fixtures take it `fresh` (tests.planners)."""
     return Planner(valkyrie_world, Options(solver="sqp"))
+
+
+@pytest.fixture(scope="session")
+def valkyrie_compiled(valkyrie_planner):
+    """Valkyrie's world, its NLPs compiled into the cache first (the waypoint's and the terminal's: 100 s
+    and more each, cold): a process a test starts then loads them in seconds, inside its start-up timeout,
+    whichever test ran before it."""
+    valkyrie_planner.problems.terminal("sqp")
+    return valkyrie_planner.world
 
 
 @pytest.fixture

@@ -149,10 +149,11 @@ def _flow(browser, stack: Stack, urls: dict, approvals: list, world) -> None:
     assert approvals == [] and stack.state.mode == "IDLE"
 
     # the supervisor's Approve: the Approval is hers, by name
+    mark = stack.mark()
     alice.get_by_role("button", name="Approve").click()
     wait_for(lambda: approvals, 10, "the bridge's Approval")
     assert approvals[-1].accepted and approvals[-1].who == "alice", approvals[-1]
-    stack.wait_mode("EXECUTING")
+    stack.wait_mode("EXECUTING", since=mark)
     olive.context.close()
 
     # another supervisor takes control without alice's release: confirmed, and recorded naming both

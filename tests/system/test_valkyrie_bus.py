@@ -15,8 +15,8 @@ from wire import schema
 
 
 @pytest.fixture(scope="module")
-def valkyrie(valkyrie_world):
-    return valkyrie_world
+def valkyrie(valkyrie_compiled):
+    return valkyrie_compiled
 
 
 def test_a_plan_that_leans_only_at_its_waypoints_is_refused_over_the_bus_and_nothing_moves(tmp_path, valkyrie):
