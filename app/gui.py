@@ -24,7 +24,7 @@ from viser.extras import ViserUrdf
 
 from app.errors import AppError
 from app.palette import AMBER, BAR, FORCE, GHOST_BAR, GREEN, GREY, ORANGE, OUTLINE, RED, RIM, WALL
-from app.supervisor import Control, Supervisor, Verdict, View
+from app.supervisor import Control, Live, Preview, Supervisor, Verdict, View
 from app.topview import SERIES, Balance
 from app.users import Role
 from planner.scene import Scene
@@ -170,6 +170,15 @@ def moved(a: np.ndarray, b: np.ndarray, lever: float) -> float:
     return float(np.linalg.norm(b[:3, 3] - a[:3, 3]) + lever * np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
+@dataclass(frozen=True)
+class Moves:
+    """What Poser.moves found for a configuration: cfg (the URDF's actuated joints, rad or m), and the
+    joint frames that moved visibly, (index, pose relative to the parent joint's, (4, 4))."""
+
+    cfg: np.ndarray
+    frames: list[tuple[int, np.ndarray]]
+
+
 class Poser:
     """Poses a ViserUrdf from a configuration, sending only the joint frames that moved visibly.
 
@@ -193,22 +202,35 @@ class Poser:
 
     def __call__(self, cfg: np.ndarray) -> int:
         """Pose the robot at cfg (the URDF's actuated joints, rad or m); the number of frames sent."""
+        return self.send(self.moves(cfg))
+
+    def moves(self, cfg: np.ndarray) -> Moves:
+        """The joint frames to send for cfg, and their poses: the kinematics, which send() does not repeat
+        (so a caller computes them before it opens a batch, and holds every other thread's messages less)."""
         if self.every:
-            self.urdf.update_cfg(cfg)
-            self.frames_sent += len(self.sent)
-            return len(self.sent)
+            return Moves(cfg, [])
         self.model.update_cfg(cfg)
-        n = 0
-        for i, (joint, frame) in enumerate(zip(self.urdf._joint_map_values, self.urdf._joint_frames)):
+        frames = []
+        for i, joint in enumerate(self.urdf._joint_map_values):
             t = self.model.get_transform(joint.child, joint.parent, collision_geometry=self.collision)
             last = self.sent[i]
-            if last is not None and moved(last, t, self.lever) < SHOWN_MOVE_M:
-                continue
+            if last is None or moved(last, t, self.lever) >= SHOWN_MOVE_M:
+                frames.append((i, t))
+        return Moves(cfg, frames)
+
+    def send(self, m: Moves) -> int:
+        """Send the frames of moves(); the number sent."""
+        if self.every:
+            self.urdf.update_cfg(m.cfg)
+            self.frames_sent += len(self.sent)
+            return len(self.sent)
+        for i, t in m.frames:
+            frame = self.urdf._joint_frames[i]
             frame.wxyz = viser.transforms.SO3.from_matrix(t[:3, :3]).wxyz
             frame.position = t[:3, 3]
-            self.sent[i], n = t, n + 1
-        self.frames_sent += n
-        return n
+            self.sent[i] = t
+        self.frames_sent += len(m.frames)
+        return len(m.frames)
 
 
 def circle(center, radius: float, z: float, n: int = 64) -> np.ndarray:
@@ -282,7 +304,7 @@ class Gui:
         self._ranges: list[tuple[float, float]] = []  # the plots' y ranges as last sent
         self.preview_id = ""
         self._last_step_time = time.monotonic()
-        self._top_view_due = 0.0  # monotonic s
+        self._trails_lock = threading.Lock()
         self.every_pose = every_pose  # send every link's pose at every state (the benchmark's before)
         self.top_views = 0  # top views sent: the benchmark's count
         self._lock = threading.Lock()
@@ -623,18 +645,28 @@ class Gui:
                 self._refreshes += 1
                 if self._refreshes % PLOT_EVERY == 0:  # a few hundred points a series: redrawn less often
                     self._plots()
-                if time.monotonic() >= self._top_view_due:  # at its own rate, whatever the refreshes'
-                    self._top_view_due = time.monotonic() + TOP_VIEW_PERIOD_S
-                    self._top_view()
             self.server.flush()
             time.sleep(BATCH_GAP_S)
+            # the kinematics before the batch opens: while it is open, viser holds every thread's
+            # messages (its batch is one counter for the server), the top view's among them
+            live, ghost = self.sup.live, self._ghost_step()
+            robot = None if live is None else self.pose_robot.moves(self.pose(live.q))
+            ghost_moves = None if ghost is None else self.pose_ghost.moves(self.pose(ghost[0].q[ghost[1]]))
             with self.server.atomic():
                 adopted = self.sup.take_adopted()
                 if adopted is not None:  # the present's goal, which no drag here set
                     self.gizmo.position = (*adopted, self.arm_z)
                 self.goal_mark.color = self.sup.goal_color()
-                self._live()
-                self._preview_scene()
+                self._live(live, robot)
+                self._preview_scene(ghost, ghost_moves)
+
+    def top_view_loop(self, stop: threading.Event) -> None:
+        """The top view at TOP_VIEW_PERIOD_S on a fixed schedule, in a thread of its own: its rate is
+        then its own, not the refreshes' (a refresh that draws the scene waits for the scene's batch)."""
+        due = time.monotonic()
+        while not stop.wait(max(0.0, due - time.monotonic())):
+            self.draw_top_view()
+            due = max(due + TOP_VIEW_PERIOD_S, time.monotonic())  # after a stall: one at once, not the missed ones
 
     def _panel_state(self) -> None:
         """The heading is the bridge's mode, as its state says; what the supervisor is doing comes under it."""
@@ -685,20 +717,23 @@ class Gui:
         self.replan.disabled = not sup.replan_check(owner)[0]
         self.reset.disabled = not sup.reset_check(owner)[0]
 
-    def _live(self) -> None:
-        live = self.sup.live
+    def _live(self, live: Live | None, robot: Moves | None = None) -> None:
+        """The robot at the state's q (robot: its moves, computed before the batch opened), the bar, the ZMP and
+        FZMP and their trails, the candidates in contact and their forces."""
         if live is None:
             return
-        self.pose_robot(self.pose(live.q))
+        self.pose_robot.send(robot if robot is not None else self.pose_robot.moves(self.pose(live.q)))
         self.bar.points = live.hands[None]
         for key, handle, trail, xy in (
             ("zmp", self.zmp, self.zmp_trail, live.zmp),
             ("fzmp", self.fzmp, self.fzmp_trail, live.fzmp),
         ):
             handle.position = _floor(xy)
-            t = self.trails[key]
-            t.append(_floor(xy))
-            trail.points = np.array(t)
+            with self._trails_lock:  # the top view's thread reads them
+                t = self.trails[key]
+                t.append(_floor(xy))
+                points = np.array(t)
+            trail.points = points
         planned = self.sup.planned_zmp()
         self.planned_zmp.visible = planned is not None
         if planned is not None:
@@ -754,17 +789,24 @@ class Gui:
             f"supports: {forces or 'none'}"
         )
 
-    def _preview_scene(self) -> None:
+    def _ghost_step(self) -> tuple[Preview, int] | None:
+        """The preview drawn, and the step of it the ghost shows; None without one."""
         p = self.sup.drawn_preview()
-        shown = p is not None
+        if p is None:
+            return None
+        # a preview not (yet) the current goal's is drawn where it ends: the step slider is the current one's
+        return p, min(int(self.step.value), len(p.q) - 1) if p.goal_id == self.sup.goal_id else len(p.q) - 1
+
+    def _preview_scene(self, ghost: tuple[Preview, int] | None, moves: Moves | None) -> None:
+        shown = ghost is not None
+        p = ghost[0] if shown else None
         self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
         self.end_bar.visible = self.gap_label.visible = shown and p.feasible
         self._reach_overlay()
         if not shown:
             return
-        # a preview not (yet) the current goal's is drawn where it ends: the step slider is the current one's
-        k = min(int(self.step.value), len(p.q) - 1) if p.goal_id == self.sup.goal_id else len(p.q) - 1
-        self.pose_ghost(self.pose(p.q[k]))
+        k = ghost[1]
+        self.pose_ghost.send(moves)
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])
         if p.feasible:  # where the bar will end, and how far that is from the target
@@ -817,19 +859,22 @@ class Gui:
         their trails, the preview's planned ZMP, and the approved plan's at the bridge's phase while it executes."""
         live, p, planned = self.sup.live, self.sup.drawn_preview(), self.sup.planned_zmp()
         none = np.zeros((0, 2))
+        with self._trails_lock:
+            trails = {k: np.array([t[:2] for t in v]).reshape(-1, 2) for k, v in self.trails.items()}
         return Balance(
             polygon=self.scene.support_polygon,
             center=self.scene.zmp_desired,
             radius=self.scene.safe_radius,
-            zmp_trail=np.array([t[:2] for t in self.trails["zmp"]]).reshape(-1, 2),
-            fzmp_trail=np.array([t[:2] for t in self.trails["fzmp"]]).reshape(-1, 2),
+            zmp_trail=trails["zmp"],
+            fzmp_trail=trails["fzmp"],
             zmp=none if live is None else live.zmp[None],
             fzmp=none if live is None else live.fzmp[None],
             preview=none if p is None else p.zmp,
             planned=none if planned is None else planned[None],
         )
 
-    def _top_view(self) -> None:
+    def draw_top_view(self) -> None:
+        """Send the top view of _balance(): top_view_loop's tick, and a replay's at each seek."""
         b = self._balance()
         ranges = b.ranges()
         if ranges != self._top_ranges:  # a scales dict is sent again whenever it is assigned

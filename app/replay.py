@@ -135,6 +135,7 @@ def replay(
                 tl.seek(t)
                 gui.sup = tl.sup
                 gui.refresh()
+                gui.draw_top_view()  # the seek's, at once: no top-view thread runs in a replay
                 events.content = "\n\n".join(tl.events[-6:]) or "_no approval, abort or fault yet_"
 
         @back.on_click

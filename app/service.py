@@ -143,6 +143,11 @@ class App:
                 server, self.scene, Body.of(self.robot), self.candidates, self.world.work_height, self.sup, actions,
                 every_pose=self.cfg.draw_every_pose,
             )  # fmt: skip
+            top_stop = threading.Event()
+            top = threading.Thread(target=gui.top_view_loop, args=(top_stop,), name="top view", daemon=True)
+            top.start()
+            owned.callback(top.join, 1.0)
+            owned.callback(top_stop.set)  # callbacks run last first: stopped, then joined
             declare(session.declare_subscriber(k.state, self._store(schema.State, lambda m, _: self.sup.on_state(m))))
             declare(session.declare_subscriber(k.plan, self._store(schema.Plan, self._on_plan)))
             declare(session.declare_subscriber(k.status, self._store(schema.Status, lambda m, _: self.sup.on_status(m))))

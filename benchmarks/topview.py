@@ -3,7 +3,7 @@
     python -m benchmarks.topview [--states 2000]
 
 Each scene's GUI on a viser server with no browser, fed the bridge's states one by one:
-per state, the time to build and send the top view (`Gui._top_view`: the Balance, its
+per state, the time to build and send the top view (`Gui.draw_top_view`: the Balance, its
 aligned data, the message queued) and its bytes as viser sends them (the binary
 buffers: float64, one x and one y per series), against the same for the three live
 plots (`Gui._plots`, holding every state fed).
@@ -57,9 +57,9 @@ def run(scene_name: str, states: int) -> dict:
         for i in range(states):
             a = 2 * np.pi * i / 200
             sup.on_state(_state(i, n, k, 0.5 * w.scene.safe_radius * np.array([np.cos(a), np.sin(a)])))
-            g._live()  # the trails, as a refresh grows them
+            g._live(sup.live)  # the trails, as a refresh grows them
             t = time.perf_counter()
-            g._top_view()
+            g.draw_top_view()
             top.append(time.perf_counter() - t)
             t = time.perf_counter()
             g._plots()

@@ -1,6 +1,8 @@
 """The GUI's callbacks on a real viser server: every click is re-checked on the server."""
 
 import socket
+import threading
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -12,6 +14,7 @@ from app.gui import FLOOR_Z, Body, Gui
 from app.login import serve
 from app.supervisor import Supervisor
 from app.users import Role, User
+from glovebox.harness import wait_for
 from tests.app.messages import plan as _plan
 from tests.app.messages import state as _state
 from wire.errors import SessionError
@@ -286,8 +289,8 @@ def test_the_top_view_draws_the_states_zmp_and_the_scene_circle(gui):
 
     g, sup, _ = gui
     sup.on_state(_state())
-    g._top_view_due = 0.0
-    g.refresh()
+    g.refresh()  # the live state drawn: its trails
+    g.draw_top_view()
     data = g.top_view.data
     labels = [label for label, _, _ in SERIES]
     x, zmp = data[0], data[1 + labels.index("ZMP")]
@@ -296,3 +299,21 @@ def test_the_top_view_draws_the_states_zmp_and_the_scene_circle(gui):
     ok = np.isfinite(circle)
     np.testing.assert_allclose(np.hypot(x[ok] - g.scene.zmp_desired[0], circle[ok] - g.scene.zmp_desired[1]), g.scene.safe_radius)
     assert g.top_views >= 1
+
+
+def test_the_top_view_has_a_thread_of_its_own_that_stops_when_told(gui):
+    g, sup, _ = gui
+    sup.on_state(_state())
+    stop = threading.Event()
+    thread = threading.Thread(target=g.top_view_loop, args=(stop,), daemon=True)
+    thread.start()
+    try:
+        # no refresh runs: the top views are the loop's alone
+        wait_for(lambda: g.top_views >= 3, 10, "three top views from the loop")
+    finally:
+        stop.set()
+        thread.join(5)
+    assert not thread.is_alive()
+    sent = g.top_views
+    time.sleep(0.3)  # three periods: a loop still running would have sent again
+    assert g.top_views == sent

@@ -243,8 +243,8 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
 
 
 @pytest.fixture
-def valkyrie(valkyrie_world):
-    return valkyrie_world
+def valkyrie(valkyrie_compiled):
+    return valkyrie_compiled
 
 
 #: links of Valkyrie whose visual meshes the page must receive: the arms, the hands, the body, the legs
@@ -373,6 +373,7 @@ def _top_view_in_motion(frames, world, t0: float, t1: float) -> None:
     scene = world.scene
     views = _top_view(frames, t0, t1)
     rate = len(views) / (t1 - t0)
+    print(f"top view on the wire in the motion: {len(views)} in {t1 - t0:.1f} s, {rate:.1f}/s")
     assert rate >= 5, f"{len(views)} top views in the {t1 - t0:.1f} s motion: {rate:.1f}/s"
     labels = [label for label, _, _ in SERIES]
     zmp_at, circle_at = 1 + labels.index("ZMP"), 1 + labels.index("safe circle r_s")
