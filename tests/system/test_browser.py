@@ -60,7 +60,7 @@ def up(tmp_path):
     # the short plan's motion outlasts a lagging page's click: in software WebGL a click waits for the
     # page's frame, and with the translucent robot and the top view an Abort has reached the bridge
     # 6.9-8.4 s after it (1.5 s segments ended the motion first; a real supervisor has the E-STOP)
-    stack = Stack(tmp_path, segment_time=3.0, up=())
+    stack = Stack(tmp_path, segment_time=4.0, up=())
     try:
         yield stack
     finally:
@@ -98,16 +98,23 @@ def test_drag_preview_approve_execute_abort_in_chromium(up, world):
         try:
             _flow(page, up, world, frames, goals)
         except Exception:
-            _keep_evidence(page, up, "failed")
+            _keep_evidence(page, up, "failed", frames)
             raise
         finally:
             browser.close()
 
 
-def _keep_evidence(page, stack: Stack, name: str) -> None:
+def _keep_evidence(page, stack: Stack, name: str, frames: list | None = None, clock=time.monotonic) -> None:
     """The page, the processes' logs and every status line on the bus, kept beside the screenshots:
-    the stack's own files go with its tmp_path, and a failure seen once on a loaded runner needs them."""
+    the stack's own files go with its tmp_path, and a failure seen once on a loaded runner needs them.
+    With the page's websocket frames: when each arrived (s on `clock`, against now) and the mode heading it carried,
+    so a page that shows a stale mode tells whether the app sent the new one (and the page lags) or not."""
     page.screenshot(path=ARTIFACTS / f"{name}.png")
+    if frames:
+        heads = [(t, re.findall(rb"## ([A-Z_ ]+)", viser_metadata(f))) for t, f in frames]
+        now = clock()
+        text = "".join(f"{t - now:+.2f} s {[h.decode() for h in hs]}\n" for t, hs in heads if hs)
+        (ARTIFACTS / f"{name}-frames.txt").write_text(f"{len(frames)} frames; the last at {frames[-1][0] - now:+.2f} s\n{text}")
     for process, log in stack.logs.items():
         (ARTIFACTS / f"{name}-{process}.log").write_text(log.read_text())
     lines = [f"{s.stamp_ns} {s.process} {s.state}: {s.text}" for s in stack.statuses]
@@ -167,13 +174,14 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
     approve.click()
 
     # 5. execution, and the FZMP overlay moves forward with the bar; the plan executing is the released goal's
-    page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+    page.get_by_text("EXECUTING", exact=True).wait_for(timeout=15_000)
     assert {s.plan_id for s in states if s.mode == "EXECUTING"} == {released.plan_id}
-    wait_for(lambda: _fzmp(page.inner_text("body")) > before + 0.01, 10, "the FZMP to move")
+    # the plan's ZMP at the bridge's phase beside the measured one, and the base's tilt (the simulated base is
+    # fixed): shown only while executing, so looked for first; a page that lags by seconds still has the motion
+    page.get_by_text(re.compile(r"ZMP measured \d\.\d{3} m, planned \d\.\d{3} m from the centre")).wait_for(timeout=15_000)
+    page.get_by_text("base tilt 0.0°").wait_for(timeout=15_000)
+    wait_for(lambda: _fzmp(page.inner_text("body")) > before + 0.01, 15, "the FZMP to move")
     assert any(s.mode == "EXECUTING" for s in states)
-    # the plan's ZMP at the bridge's phase beside the measured one, and the base's tilt (the simulated base is fixed)
-    page.get_by_text(re.compile(r"ZMP measured \d\.\d{3} m, planned \d\.\d{3} m from the centre")).wait_for(timeout=5_000)
-    page.get_by_text("base tilt 0.0°").wait_for(timeout=5_000)
     page.screenshot(path=ARTIFACTS / "3-executing.png")
 
     # 6. to its end: the heading says IDLE, the plan is done and its ghost gone, and the bar is at the target
@@ -212,13 +220,22 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
         10,
         f"the arms {MOVED} rad into the motion, on the wire",
     )
-    k, clicked = len(states) - 1, time.monotonic()
-    page.get_by_role("button", name="Abort").click()
-    page.get_by_text("ABORTED", exact=True).wait_for(timeout=5_000)
-    wait_for(lambda: states[-1].mode == "ABORTED", 5, "the bridge to hold")
+    # force: a real click at the button, without Playwright's wait for the button to be stable over
+    # two animation frames first, which a person's click does not wait for (here a frame takes 0.5-1 s
+    # in software WebGL while the stack's processes hold both cores: the click alone took 6-13 s)
+    abort = page.get_by_role("button", name="Abort")
+    abort.wait_for()
+    on_bus: list[int] = []  # when the app's Abort reached the bus (ns, this machine's clock, as the bridge's stamps)
+    stack.owned.enter_context(stack.session.declare_subscriber(stack.keys.abort, lambda _s: on_bus.append(time.time_ns())))
+    k, clicked = len(states) - 1, time.time_ns()
+    abort.click(force=True)
+    wait_for(lambda: states[-1].mode == "ABORTED", 10, "the bridge to hold")
+    held = next(s for s in states[k:] if s.mode == "ABORTED")
+    late = (held.stamp_ns - clicked) / 1e9
+    print(f"Abort click -> the app's Abort on the bus {(on_bus[0] - clicked) / 1e9:.2f} s -> the bridge ABORTED {late:.2f} s")
+    page.get_by_text("ABORTED", exact=True).wait_for(timeout=10_000)
     modes = [s.mode for s in states[k:]]
     ended = modes[: modes.index("ABORTED")]
-    late = time.monotonic() - clicked
     assert "IDLE" not in ended, f"the motion ended before the abort reached the bridge ({late:.1f} s after the click)"
     assert f"aborted by {FIRST}" in states[-1].fault  # the logged-in user's name, not the browser's
     assert states[-1].phase < len(short.waypoints), states[-1].phase  # short of the path's end: [start, waypoints…]
@@ -316,7 +333,7 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 assert abs(ended[2] - z) <= scene.goal_tolerance, ended  # at the working height
                 page.screenshot(path=ARTIFACTS / "valkyrie-4-done.png")
             except Exception:
-                _keep_evidence(page, stack, "valkyrie-failed")
+                _keep_evidence(page, stack, "valkyrie-failed", frames, clock=time.time)
                 raise
             finally:
                 browser.close()
