@@ -799,13 +799,12 @@ class Gui:
 
     def _preview_scene(self, ghost: tuple[Preview, int] | None, moves: Moves | None) -> None:
         shown = ghost is not None
-        p = ghost[0] if shown else None
+        p, k = ghost if shown else (None, 0)
         self.ghost_root.visible = self.ghost_bar.visible = self.ghost_zmp.visible = self.ghost_fzmp.visible = shown
         self.end_bar.visible = self.gap_label.visible = shown and p.feasible
         self._reach_overlay()
         if not shown:
             return
-        k = ghost[1]
         self.pose_ghost.send(moves)
         self.ghost_bar.points = p.hands[k][None]
         self.ghost_zmp.position, self.ghost_fzmp.position = _floor(p.zmp[k]), _floor(p.fzmp[k])

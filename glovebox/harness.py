@@ -392,10 +392,7 @@ class Stack:
             with self.lock:
                 return next((s for s in self.states[since:] if s.mode == mode), None)
 
-        try:
-            return wait_for(seen, timeout, f"bridge mode {mode}")
-        except AssertionError as exc:  # a failure seen once on a loaded runner must say what happened instead
-            raise AssertionError(f"{exc}; {self.told()}") from None
+        return self._wait(seen, timeout, f"bridge mode {mode}")
 
     def told(self, last: int = 8) -> str:
         """The bridge's mode and fault now, and the last status lines on the bus: what a failed wait saw."""
@@ -406,8 +403,13 @@ class Stack:
 
     def wait_done(self, timeout: float) -> schema.State:
         """Until the bridge leaves ARMED/EXECUTING: IDLE at the end of the plan, or a hold."""
+        return self._wait(lambda: self.state if self.state.mode not in MOVING else None, timeout, "the execution to end")
+
+    def _wait(self, condition, timeout: float, what: str):
+        """wait_for, and a timeout that says what the bridge and the bus said: a failure seen once on a
+        loaded runner must say what happened instead."""
         try:
-            return wait_for(lambda: self.state if self.state.mode not in MOVING else None, timeout, "the execution to end")
+            return wait_for(condition, timeout, what)
         except AssertionError as exc:
             raise AssertionError(f"{exc}; {self.told()}") from None
 

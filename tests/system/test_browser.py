@@ -57,9 +57,10 @@ def _fzmp(text: str) -> float:
 @pytest.fixture
 def up(tmp_path):
     """`glovebox up` (bridge, planner, app, recorder), first run in its $GLOVEBOX_HOME, and a probe on its bus."""
-    # the short plan's motion outlasts a lagging page's click: in software WebGL a click waits for the
-    # page's frame, and with the translucent robot and the top view an Abort has reached the bridge
-    # 6.9-8.4 s after it (1.5 s segments ended the motion first; a real supervisor has the E-STOP)
+    # the motions outlast a page that lags: in software WebGL on this machine, with the stack's processes
+    # on both cores, the page draws 1-2 frames a second while the robot moves; its Abort has reached the
+    # bus 1.8-3.7 s after the click (13 s through Playwright's own waits), and the lines shown only while
+    # executing have come after a 24 s motion's end (3 s segments; a real supervisor has the E-STOP)
     stack = Stack(tmp_path, segment_time=4.0, up=())
     try:
         yield stack
@@ -227,10 +228,9 @@ def _flow(page, stack: Stack, world, frames: list, goals: list) -> None:
     abort.wait_for()
     on_bus: list[int] = []  # when the app's Abort reached the bus (ns, this machine's clock, as the bridge's stamps)
     stack.owned.enter_context(stack.session.declare_subscriber(stack.keys.abort, lambda _s: on_bus.append(time.time_ns())))
-    k, clicked = len(states) - 1, time.time_ns()
+    k, clicked = stack.mark() - 1, time.time_ns()  # from the last state before the click: was it still moving?
     abort.click(force=True)
-    wait_for(lambda: states[-1].mode == "ABORTED", 10, "the bridge to hold")
-    held = next(s for s in states[k:] if s.mode == "ABORTED")
+    held = stack.wait_mode("ABORTED", 10, since=k)
     late = (held.stamp_ns - clicked) / 1e9
     print(f"Abort click -> the app's Abort on the bus {(on_bus[0] - clicked) / 1e9:.2f} s -> the bridge ABORTED {late:.2f} s")
     page.get_by_text("ABORTED", exact=True).wait_for(timeout=10_000)
