@@ -21,6 +21,7 @@ the product's watchdog and segment time. Side by side in one run:
 from __future__ import annotations
 
 import argparse
+import re
 import tempfile
 import time
 from contextlib import nullcontext
@@ -32,6 +33,8 @@ from benchmarks.markdown import write_section
 from benchmarks.planner import WIDE
 from benchmarks.runtime import browser_on
 from glovebox.harness import Stack, free_port, wait_for
+from planner.nlp import Options
+from planner.planning import Planner
 from planner.world import load_world
 from planner_service.config import PlannerConfig
 from wire import schema
@@ -282,18 +285,106 @@ def _wide_one(tmp: Path, scene_name: str, backend: str, rate: float, target) -> 
         stack.close()
 
 
+LEAN_HEADING = "Issue 20: where Valkyrie's lean is missed in physics"
+#: (zmp_margin m, segment time s) of each row: the scene's margin, and wider ones; the product's segment
+#: time, and one 4x slower, which would shrink any inertial part of the ZMP's excess 16-fold
+LEAN_CASES = ((None, None), (None, 2.0), (0.004, None), (0.006, None))
+
+
+def _scene_with_margin(tmp: Path, margin: float) -> Path:
+    """A copy of Valkyrie's scene file with its planner's zmp_margin replaced (nothing else changed)."""
+    text = load_world("valkyrie").scene.path.read_text()
+    out, n = re.subn(r"(?m)^zmp_margin = [0-9.e-]+", f"zmp_margin = {margin!r}", text)
+    if n != 1:
+        raise SystemExit(f"benchmark: found {n} zmp_margin lines in Valkyrie's scene file, expected 1")
+    path = tmp / f"valkyrie-margin-{margin * 1e3:g}mm.toml"
+    path.write_text(out)
+    return path
+
+
+def lean(tmp: Path, rate: float) -> str:
+    """Valkyrie's path end on mujoco in lock-step, per LEAN_CASES: the measured ZMP against the plan's, and when
+    the engine's rims first carry the forearms against when the plan first loads them."""
+    scene = load_world("valkyrie").scene
+    lines = [
+        f"`python -m benchmarks.physics --lean --rate {rate:g}`, {time.strftime('%Y-%m-%d')}: Valkyrie's path end "
+        "planned from the start on a stack of its own and executed on mujoco in lock-step (the engine advances "
+        "only with the stream; still, between two runs, the fault's phase moved by up to 0.02 and the measured "
+        "maximum over the published states by up to 18 mm, 92.03 and 74.16 at 6 mm: a timing on the bus, not "
+        "traced here). "
+        f'r_s = {scene.safe_radius * 1e3:g} mm. "planned loads" is the first '
+        "waypoint whose support force "
+        f'exceeds {LOADED:g} N (reached at phase index + 1); "engine carries" the first state whose measured support '
+        f"force does, with that force beside the plan's at the waypoints around it. Why the rims never carry: "
+        "README.md, In physics (the forearm's mesh against its capsule, measured in the engine).",
+        "",
+        "| zmp_margin (mm) | segment (s) | plan's max ZMP (mm) | measured max (mm) | planned loads | engine carries "
+        "| at first touch: measured / planned (N) | ended |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for margin, segment in LEAN_CASES:
+        margin = scene.zmp_margin if margin is None else margin
+        segment = PlannerConfig().segment_s if segment is None else segment
+        path = _scene_with_margin(tmp, margin) if margin != scene.zmp_margin else None
+        name = str(path) if path else "valkyrie"
+        # compiled here first (minutes, cold, per margin: the radius is in the NLP): the stack's planner must
+        # come up within the harness's start-up wait
+        Planner(load_world(name), Options()).terminal_nlp(Options().solver)
+        home = tmp / f"lean-{margin * 1e3:g}-{segment:g}"
+        home.mkdir()
+        stack = Stack(
+            home,
+            segment_time=segment,
+            watchdog_ms=None,
+            ride_through_ms=None,
+            bridge_args=["--scene", name, "--backend", "mujoco", "--lockstep"],
+            planner_args=["--scene", name, "--rate", str(rate)],
+        )
+        try:
+            _startup_fault(stack)
+            plan, first = _execute(stack, target_of("valkyrie"), 600)
+            with stack.lock:
+                motion = _motion(list(stack.states[first:]), plan.plan_id)
+        finally:
+            stack.close()
+        k = len(plan.contact_names)
+        gammas = [schema.unpack(w.gamma, k) for w in plan.waypoints]
+        loads = next((i for i, g in enumerate(gammas) if g.max() > LOADED), None)
+        touch = next((s for s in motion if schema.unpack(s.gamma, k).max() > LOADED), None)
+        if touch is None:
+            carried = "never"
+        else:
+            i = min(int(touch.phase) - 1, len(gammas) - 1)
+            around = " – ".join(f"{gammas[j].max():.1f}" for j in (i, i + 1) if 0 <= j < len(gammas))
+            carried = f"phase {touch.phase:.2f}"
+        at_touch = "–" if touch is None else f"{schema.unpack(touch.gamma, k).max():.1f} / {around}"
+        end = motion[-1]
+        ended = "IDLE" if end.mode == "IDLE" and not end.fault else f"{end.mode} at phase {end.phase:.2f}: {end.fault}"
+        planned = max(float(np.linalg.norm(schema.unpack(w.zmp, 2) - scene.zmp_desired)) for w in plan.waypoints)
+        loaded = "none" if loads is None else f"waypoint {loads} ({gammas[loads].max():.1f} N)"
+        lines.append(
+            f"| {margin * 1e3:g} | {segment:g} | {planned * 1e3:.2f} | {max(s.zmp_distance for s in motion) * 1e3:.2f} "
+            f"| {loaded} | {carried} | {at_touch} | {ended} |"
+        )
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=PlannerConfig().rate_hz, help="the command rate, Hz (default: the product's)")
     # the median of 3 outlasts one stall of this shared machine
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the five stacks")
     ap.add_argument("--wide", action="store_true", help="only the wide goals in physics (their own section)")
+    ap.add_argument("--lean", action="store_true", help="only Valkyrie's path at several margins (their own section)")
     args = ap.parse_args()
-    if args.wide:
+    section = (LEAN_HEADING, lean) if args.lean else (WIDE_HEADING, wide) if args.wide else None
+    if section is not None:
+        heading, measure = section
         with tempfile.TemporaryDirectory() as d:
-            text = wide(Path(d), args.rate)
+            text = measure(Path(d), args.rate)
         print(text)
-        write_section(WIDE_HEADING, text)
+        write_section(heading, text)
         return
     started = time.monotonic()
     rounds = []
