@@ -291,9 +291,9 @@ LEAN_HEADING = "Issue 20: where Valkyrie's lean is missed in physics"
 LEAN_CASES = ((None, None), (None, 2.0), (0.004, None), (0.006, None))
 
 
-def _scene_with_margin(tmp: Path, margin: float) -> Path:
+def _scene_with_margin(tmp: Path, scene: Path, margin: float) -> Path:
     """A copy of Valkyrie's scene file with its planner's zmp_margin replaced (nothing else changed)."""
-    text = load_world("valkyrie").scene.path.read_text()
+    text = scene.read_text()
     out, n = re.subn(r"(?m)^zmp_margin = [0-9.e-]+", f"zmp_margin = {margin!r}", text)
     if n != 1:
         raise SystemExit(f"benchmark: found {n} zmp_margin lines in Valkyrie's scene file, expected 1")
@@ -312,11 +312,10 @@ def lean(tmp: Path, rate: float) -> str:
         "only with the stream; still, between two runs, the fault's phase moved by up to 0.02 and the measured "
         "maximum over the published states by up to 18 mm, 92.03 and 74.16 at 6 mm: a timing on the bus, not "
         "traced here). "
-        f'r_s = {scene.safe_radius * 1e3:g} mm. "planned loads" is the first '
-        "waypoint whose support force "
-        f'exceeds {LOADED:g} N (reached at phase index + 1); "engine carries" the first state whose measured support '
-        f"force does, with that force beside the plan's at the waypoints around it. Why the rims never carry: "
-        "README.md, In physics (the forearm's mesh against its capsule, measured in the engine).",
+        f'r_s = {scene.safe_radius * 1e3:g} mm. "planned loads" is the first waypoint whose support force exceeds '
+        f'{LOADED:g} N (reached at phase index + 1); "engine carries" the first state whose measured support force '
+        "does, with that force beside the plan's at the waypoints around it. Why the rims never carry: README.md, "
+        "In physics (the forearm's mesh against its capsule, measured in the engine).",
         "",
         "| zmp_margin (mm) | segment (s) | plan's max ZMP (mm) | measured max (mm) | planned loads | engine carries "
         "| at first touch: measured / planned (N) | ended |",
@@ -325,8 +324,7 @@ def lean(tmp: Path, rate: float) -> str:
     for margin, segment in LEAN_CASES:
         margin = scene.zmp_margin if margin is None else margin
         segment = PlannerConfig().segment_s if segment is None else segment
-        path = _scene_with_margin(tmp, margin) if margin != scene.zmp_margin else None
-        name = str(path) if path else "valkyrie"
+        name = "valkyrie" if margin == scene.zmp_margin else str(_scene_with_margin(tmp, scene.path, margin))
         # compiled here first (minutes, cold, per margin: the radius is in the NLP): the stack's planner must
         # come up within the harness's start-up wait
         Planner(load_world(name), Options()).terminal_nlp(Options().solver)
@@ -351,13 +349,11 @@ def lean(tmp: Path, rate: float) -> str:
         gammas = [schema.unpack(w.gamma, k) for w in plan.waypoints]
         loads = next((i for i, g in enumerate(gammas) if g.max() > LOADED), None)
         touch = next((s for s in motion if schema.unpack(s.gamma, k).max() > LOADED), None)
-        if touch is None:
-            carried = "never"
-        else:
+        carried, at_touch = "never", "–"
+        if touch is not None:
             i = min(int(touch.phase) - 1, len(gammas) - 1)
             around = " – ".join(f"{gammas[j].max():.1f}" for j in (i, i + 1) if 0 <= j < len(gammas))
-            carried = f"phase {touch.phase:.2f}"
-        at_touch = "–" if touch is None else f"{schema.unpack(touch.gamma, k).max():.1f} / {around}"
+            carried, at_touch = f"phase {touch.phase:.2f}", f"{schema.unpack(touch.gamma, k).max():.1f} / {around}"
         end = motion[-1]
         ended = "IDLE" if end.mode == "IDLE" and not end.fault else f"{end.mode} at phase {end.phase:.2f}: {end.fault}"
         planned = max(float(np.linalg.norm(schema.unpack(w.zmp, 2) - scene.zmp_desired)) for w in plan.waypoints)

@@ -38,12 +38,12 @@ def _stand(world, r: EngineRobot, seconds: float = 0.5) -> None:
 def _stream(world, r: EngineRobot, plan, after: float = 0.5, probe=None):
     """The planner service's stream of `plan` (the equilibrium at every tick), in lock-step from `after`
     s of stream time (the stand's end); each waypoint's first measurement at or past its phase, and all.
-    probe(r), if given, is called at every tick: what it returns comes third, by tick."""
+    probe(phase), if given, is called at every tick once the engine has stepped to it."""
     ctrl = Controller(world.robot, world.scene, list(world.candidates))
     qs = np.array([plan.start, *(w.q for w in plan.waypoints)])
     gammas = np.array([np.zeros(len(world.candidates)), *(w.gamma for w in plan.waypoints)])
     durations = segment_times(qs, SEGMENT_S)
-    at, every, probed = {}, [], []
+    at, every = {}, []
     for seq in range(stream_length(RATE_HZ, durations) + 1):
         phase = stream_phase(seq, RATE_HZ, durations)
         q, gamma = interpolate(qs, phase), interpolate(gammas, phase)
@@ -51,25 +51,29 @@ def _stream(world, r: EngineRobot, plan, after: float = 0.5, probe=None):
         m = r.measure()
         every.append(m)
         if probe is not None:
-            probed.append((phase, probe(r)))
+            probe(phase)
         k = int(np.floor(phase + 1e-9))
         if k >= 1 and k - 1 not in at:
             at[k - 1] = m
-    return (at, every, probed) if probe is not None else (at, every)
+    return at, every
 
 
-def _rim_gaps(r: EngineRobot) -> list[float]:
-    """m: per forearm, the engine's own distance from its collision mesh to the nearest capsule of its
-    port's ring (mj_geomDistance; < 0 overlapping), as the engine stands now."""
-    m, d = r.m, r.d
-    out = []
-    with r.lock:
-        for link, port in (("leftForearmLink", "left"), ("rightForearmLink", "right")):
-            body = m.body(link).id
-            mesh = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_contype[g]]
-            ring = [g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(f"{port}.rim#")]
-            out.append(min(mujoco.mj_geomDistance(m, d, a, b, 0.05, None) for a in mesh for b in ring))
-    return out
+def _rim_gap(r: EngineRobot):
+    """gap() → m: the least of the engine's own distances between each forearm's collision mesh and the
+    capsules of its port's ring (mj_geomDistance; < 0 overlapping), as the engine stands then."""
+    m = r.m
+    pairs = []
+    for link, port in (("leftForearmLink", "left"), ("rightForearmLink", "right")):
+        body = m.body(link).id
+        mesh = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_contype[g]]
+        ring = [g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(f"{port}.rim#")]
+        pairs += [(a, b) for a in mesh for b in ring]
+
+    def gap() -> float:
+        with r.lock:
+            return min(mujoco.mj_geomDistance(m, r.d, a, b, 0.05, None) for a, b in pairs)
+
+    return gap
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +190,8 @@ def test_valkyries_path_in_physics_holds_its_zmp_until_its_forearm_mesh_misses_t
     r = _engine(w)
     try:
         _stand(w, r)
-        at, _, gaps = _stream(w, r, plan, probe=_rim_gaps)
+        gap, gaps = _rim_gap(r), []
+        at, _ = _stream(w, r, plan, probe=lambda phase: gaps.append((phase, gap())))
     finally:
         r.close()
     centre = w.scene.zmp_desired
@@ -194,7 +199,7 @@ def test_valkyries_path_in_physics_holds_its_zmp_until_its_forearm_mesh_misses_t
     lean = next(k for k, wp in enumerate(plan.waypoints) if np.any(wp.gamma > 1.0))
     # γ ramps up from waypoint lean - 1 (phase lean) to waypoint lean (phase lean + 1), where φ = 0
     assert all(abs(c.phi) < 1e-6 for c in plan.waypoints[lean].evaluation.contacts)
-    before = [min(g) for phase, g in gaps if phase <= lean + 1]
+    before = [g for phase, g in gaps if phase <= lean + 1]
     print(f"engine's forearm-to-ring distance up to waypoint {lean}: {min(before) * 1e3:.2f}-{max(before) * 1e3:.2f} mm")
     assert min(before) > 1e-3, min(before)
     for k in sorted(at):
