@@ -68,7 +68,10 @@ def _rides_through(stack: Stack, plan: schema.Plan, at_phase: float, scene) -> N
     # the ride is in the state stream, as long as the stall, give or take the margin and a period
     ridden = [s for s in during if s.riding]
     assert ridden, "no state said the bridge was riding through"
-    assert end.rides > before.rides and 30.0 <= end.ridden_ms <= RIDE_MS, (end.rides, end.ridden_ms)
+    # the stall's ride is the longest: on a loaded machine a late tick of the stream may add a ride of a
+    # few ms after it (CI: 4 rides, the last 0.0 ms), so the last ride is not always the stall's
+    longest = max(s.ridden_ms for s in during)
+    assert end.rides > before.rides and 30.0 <= longest <= RIDE_MS, (end.rides, [s.ridden_ms for s in ridden])
     assert max(s.zmp_distance for s in during) <= scene.safe_radius
     # the genuine stream is accepted again after it (no jump lock-out), counted on the bridge's refusals
     refused = {r: n - before.refusals.get(r, 0) for r, n in end.refusals.items() if n > before.refusals.get(r, 0)}
@@ -131,7 +134,6 @@ def test_a_50_ms_stall_is_ridden_through_in_physics(tmp_path, scene):
     references), which shares none of the planner's statics: the ride's torque holds the lean in dynamics."""
     stack = Stack(tmp_path, watchdog_ms=None, ride_through_ms=None, bridge_args=["--backend", "mujoco", "--lockstep"])
     try:
-        time.sleep(0.5)  # the engine settles its contacts in real time while the bridge holds
         plan = stack.goal(1, list(scene.path_xy()[-1]))
         assert plan.feasible, plan.reason
         assert stack.approve(plan.plan_id).accepted
