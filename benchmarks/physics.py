@@ -87,10 +87,11 @@ def _execute(stack: Stack, target, timeout: float) -> tuple[schema.Plan, int]:
 def _startup_fault(stack: Stack) -> str:
     """The fault the bridge latched before any plan, "" when none; reset, so the goal can run.
 
-    A start-up fault is reported, not hidden: on mujoco the engine settles its contacts in real time
-    while the bridge holds, and the first runs of this benchmark met Valkyrie's NaN ZMP there (its soles
-    exactly on the floor, no contact listed; they now sink 0.1 mm, bridge.engine.world)."""
-    time.sleep(1.0)  # the engine settles in real time while the bridge holds
+    A start-up fault is reported, not hidden: on mujoco the engine settles its contacts while the
+    bridge holds (in lock-step before the bridge is up, EngineConfig.settle_s), and the first runs of
+    this benchmark met Valkyrie's NaN ZMP there (its soles exactly on the floor, no contact listed;
+    they now sink 0.1 mm, bridge.engine.world)."""
+    time.sleep(1.0)  # in real time the engine settles while the bridge holds
     state = stack.state
     if state.mode != "FAULT":
         return ""
@@ -258,7 +259,7 @@ def _wide_one(tmp: Path, scene_name: str, backend: str, rate: float, target) -> 
         planner_args=["--scene", scene_name, "--rate", str(rate)],
     )
     try:
-        time.sleep(1.0)  # the engine settles in real time while the bridge holds
+        time.sleep(1.0)  # in real time the engine settles while the bridge holds (lock-step: before it is up)
         plan = _goal(stack, 1, target, 180)
         if not plan.feasible:
             return {"plan": "not feasible", "ended": "–", "max_zmp": np.nan}
@@ -288,7 +289,7 @@ def _wide_one(tmp: Path, scene_name: str, backend: str, rate: float, target) -> 
 LEAN_HEADING = "Issue 20: where Valkyrie's lean is missed in physics"
 #: (zmp_margin m, segment time s) of each row: the scene's margin, and wider ones; the product's segment
 #: time, and one 4x slower, which would shrink any inertial part of the ZMP's excess 16-fold
-LEAN_CASES = ((None, None), (None, 2.0), (0.004, None), (0.006, None))
+LEAN_CASES = ((None, None), (None, 2.0), (0.004, None), (0.006, None), (0.008, None), (0.010, None))
 
 
 def _scene_with_margin(tmp: Path, scene: Path, margin: float) -> Path:
@@ -309,17 +310,18 @@ def lean(tmp: Path, rate: float) -> str:
     lines = [
         f"`python -m benchmarks.physics --lean --rate {rate:g}`, {time.strftime('%Y-%m-%d')}: Valkyrie's path end "
         "planned from the start on a stack of its own and executed on mujoco in lock-step (the engine advances "
-        "only with the stream; still, between two runs, the fault's phase moved by up to 0.02 and the measured "
-        "maximum over the published states by up to 18 mm, 92.03 and 74.16 at 6 mm: a timing on the bus, not "
-        "traced here). "
+        "only with the stream, from a start settled for EngineConfig.settle_s, and the bridge checks the measured "
+        'ZMP after each command, so the fault comes at the same command in every run; "measured max" is over '
+        'the states published while moving, a sample of the commands that the bus\'s timing picks; "rides", the '
+        "bridge's ride-throughs of a late stream, whose references come from its clock, not the stream's). "
         f'r_s = {scene.safe_radius * 1e3:g} mm. "planned loads" is the first waypoint whose support force exceeds '
         f'{LOADED:g} N (reached at phase index + 1); "engine carries" the first state whose measured support force '
-        "does, with that force beside the plan's at the waypoints around it. Why the rims never carry: README.md, "
+        "does, with that force beside the plan's at the waypoints around it. Why the rims carry late or never: README.md, "
         "In physics (the forearm's mesh against its capsule, measured in the engine).",
         "",
         "| zmp_margin (mm) | segment (s) | plan's max ZMP (mm) | measured max (mm) | planned loads | engine carries "
-        "| at first touch: measured / planned (N) | ended |",
-        "|---|---|---|---|---|---|---|---|",
+        "| at first touch: measured / planned (N) | rides | ended |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for margin, segment in LEAN_CASES:
         margin = scene.zmp_margin if margin is None else margin
@@ -357,10 +359,12 @@ def lean(tmp: Path, rate: float) -> str:
         end = motion[-1]
         ended = "IDLE" if end.mode == "IDLE" and not end.fault else f"{end.mode} at phase {end.phase:.2f}: {end.fault}"
         planned = max(float(np.linalg.norm(schema.unpack(w.zmp, 2) - scene.zmp_desired)) for w in plan.waypoints)
+        # while moving: the state the fault is published in was measured in the hold after it, in real time
+        measured = max(s.zmp_distance for s in motion if s.mode in MOVING)
         loaded = "none" if loads is None else f"waypoint {loads} ({gammas[loads].max():.1f} N)"
         lines.append(
-            f"| {margin * 1e3:g} | {segment:g} | {planned * 1e3:.2f} | {max(s.zmp_distance for s in motion) * 1e3:.2f} "
-            f"| {loaded} | {carried} | {at_touch} | {ended} |"
+            f"| {margin * 1e3:g} | {segment:g} | {planned * 1e3:.2f} | {measured * 1e3:.2f} "
+            f"| {loaded} | {carried} | {at_touch} | {end.rides} | {ended} |"
         )
         print(lines[-1], flush=True)
     return "\n".join(lines)

@@ -51,9 +51,13 @@ class FailAfter:
 
 class Backend(Protocol):
     joint_names: list[str]
+    #: the robot's state advances only with the commands (an engine in lock-step): the bridge checks the
+    #: measured ZMP after each command, so where it faults is the stream's, not where its loop happened to be
+    lockstep: bool
 
-    def command(self, q_des: np.ndarray, tau: np.ndarray) -> None:
-        """Track q_des with feed-forward torque tau (already checked and clamped by the bridge)."""
+    def command(self, q_des: np.ndarray, tau: np.ndarray, t: float | None = None) -> None:
+        """Track q_des with feed-forward torque tau (already checked and clamped by the bridge); t, the
+        command's stream time (s), for a backend in lock-step."""
 
     def hold(self, tau: np.ndarray) -> None:
         """Hold the current configuration with this torque (the bridge's own: the equilibrium of the plan's

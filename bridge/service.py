@@ -165,6 +165,8 @@ class Bridge:
         if not d.accepted:
             self.log(f"rejected [{d.rule}] {d.reason}")  # the rule by name: tests count refusals of their own seqs by it
             return
+        if self.backend.lockstep and self._faults_after():
+            return
         if d.clamped and (before := self.clamp_said.take()) is not None:
             # once a second: a stream over a limit is clamped on every command, and a line each would flood the log
             more = f" (and {before} more clamped commands since the last such line)" if before else ""
@@ -325,6 +327,12 @@ class Bridge:
         self.state_seq += 1
         self.state_pub.put(schema.encode(msg))
 
+    def _faults_after(self) -> bool:
+        """Lock-step (Backend.lockstep): what the command just sent did, checked before the next; True when it
+        latched a fault (the command was accepted in a moving mode, so a FAULT now is this check's)."""
+        self._measure()
+        return self.guard.mode == schema.Mode.FAULT
+
     def _measure(self) -> Measurement | None:
         """A measurement, the ZMP checked on it in every mode; the last good one when the backend fails."""
         m = self._robot("measure", self.backend.measure)
@@ -398,6 +406,8 @@ class Bridge:
                     self.events.set()  # say at once that the bridge rides: a short ride falls between two states
         if tick.fault:
             self._hold(tick.fault)
+        elif tick.ride is not None and self.backend.lockstep:
+            self._faults_after()
 
     def _closed(self) -> None:
         """After the session: the robot's interface, and the statistics asked for."""

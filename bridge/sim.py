@@ -46,6 +46,10 @@ EXACT = 1e-9
 class SimRobot:
     """The default Backend (bridge.backend)."""
 
+    #: its state is each command's statics, which the guard's predictor checked before sending: a check
+    #: after each command would measure the same again
+    lockstep = False
+
     def __init__(
         self,
         robot: Robot,

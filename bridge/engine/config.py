@@ -22,6 +22,10 @@ class EngineConfig:
     port_friction: float = 0.0
     #: lock-step: the engine advances with the stream, not the wall clock (tests)
     lockstep: bool = False
+    #: s of engine time, lock-step only: the first hold settles the contacts this long, then the engine
+    #: waits for the first command, so a stream starts from the same state however long the approval took
+    #: (in real time it ran free until then: the lean benchmark's maxima moved by up to 18 mm between runs)
+    settle_s: float = 1.0
     #: the ports, posts and wall in the engine's world (False: a test's world with nothing to lean on)
     supports: bool = True
     #: N, a push on the bar along +y (the path's forward), for push_s from push_at_s of each stream's time

@@ -5,9 +5,11 @@ callbacks run beside it), each step applying the joint servo (bridge.engine.serv
 latest command. Two clocks:
 - real time (the product's): the thread keeps the engine at the wall clock;
 - lock-step (for tests): while a plan streams, the engine advances only with it, to each
-  command's stream time, so what the stream does is the same on any machine. While the
-  bridge holds (before the first command, after a fault, an abort or the last command)
-  it runs in real time: what a hold does to the robot is for physics to say, and takes time.
+  command's stream time, so what the stream does is the same on any machine. The first
+  hold settles the contacts for a fixed engine time (EngineConfig.settle_s) and the engine
+  then waits for the first command, so the first stream starts from the same state however
+  long its approval took. While the bridge holds after a stream (a fault, an abort or its
+  last command) it runs in real time: what a hold does to the robot is for physics to say.
 
 Everything it reports is what the engine computes (never the planner's statics):
 - q and the applied τ of the free joints;
@@ -63,7 +65,7 @@ class EngineRobot:
         fail_after: int | None = None,
     ):
         mass = scene.object_mass if bar_mass is None else float(bar_mass)
-        self.cfg, self.joint_names = cfg, robot.joint_names
+        self.cfg, self.joint_names, self.lockstep = cfg, robot.joint_names, cfg.lockstep
         self.world: EngineModel = build(
             robot, scene, q0, candidates, mass, supports=cfg.supports, port_friction=cfg.port_friction
         )
@@ -89,6 +91,8 @@ class EngineRobot:
         self.lock = threading.Lock()
         self.running = False  # nothing moves before the bridge's first hold or command
         self.streaming = False  # lock-step: a stream drives the engine
+        self.streamed = False  # lock-step: a stream has driven it (before, it stands where it settled)
+        self.settled = False  # lock-step: the first hold has settled the contacts
         self.stream_t: float | None = None  # the last command's stream time, s
         self.stream_t0 = 0.0  # the engine's time at that stream's start, s
         self.steps = 0
@@ -150,7 +154,7 @@ class EngineRobot:
                 time.sleep(next_t - now)
                 continue
             with self.lock:
-                free = self.running and not self.streaming
+                free = self.running and not self.streaming and (self.streamed or not self.cfg.lockstep)
                 if free:
                     self._step()
             if not free:
@@ -180,7 +184,7 @@ class EngineRobot:
             self.running = True
             return
         with self.lock:
-            self.running = True
+            self.running = self.streamed = True
             if not self.streaming or self.stream_t is None or t is None:
                 self.streaming, self.stream_t, self.stream_t0 = True, t or 0.0, self.d.time - (t or 0.0)
                 return
@@ -193,11 +197,17 @@ class EngineRobot:
             self.latest = self._snapshot()
 
     def hold(self, tau: np.ndarray) -> None:
-        """Hold the measured q with this torque and the same servo; the engine runs in real time."""
+        """Hold the measured q with this torque and the same servo; the engine runs in real time (in
+        lock-step, before the first stream: settles settle_s once, then waits for the first command)."""
         self.interface.check()
         with self.lock:
             self.target = (self.d.qpos[self.world.qpos].copy(), np.array(tau, float))
             self.running, self.streaming, self.stream_t = True, False, None
+            if self.cfg.lockstep and not self.settled:
+                self.settled = True
+                for _ in range(int(round(self.cfg.settle_s / self.m.opt.timestep))):
+                    self._step()
+                self.latest = self._snapshot()
 
     def measure(self) -> Measurement:
         """The engine's latest state (at most MEASURE_EVERY steps old), with the sensors' noise."""

@@ -6,6 +6,8 @@ Streams run in lock-step (each command advances the engine to its stream time), 
 outcome depends on this machine's speed.
 """
 
+import time
+
 import mujoco
 import numpy as np
 import pytest
@@ -118,6 +120,31 @@ def test_valkyries_urdf_is_made_readable_in_the_cache(valkyrie_world):
     assert len(src.dropped) == 5 and "leftTorsoImu_Frame" in src.dropped
     assert em.model.body_subtreemass[0] == pytest.approx(w.robot.mass + w.scene.object_mass, rel=1e-6)
     assert em.model.nu == 14
+
+
+def test_in_lock_step_a_stream_starts_from_the_same_state_however_long_the_approval_took(world, paper_path):
+    """The bridge holds at start-up, then the stream's first command comes when the supervisor approves:
+    in lock-step the first hold settles settle_s of engine time and nothing runs until the stream, so the
+    same stream gives the same physics, bit for bit, after a wait of 0 or 0.3 s of wall time."""
+    hold = Controller(world.robot, world.scene, list(world.candidates))(world.q_start, np.zeros(len(world.candidates)))
+    runs = []
+    for wait_s in (0.0, 0.3):
+        r = _engine(world)
+        try:
+            r.hold(hold)
+            settled = r.steps
+            time.sleep(wait_s)
+            assert r.steps == settled == round(r.cfg.settle_s / r.m.opt.timestep)
+            _, every = _stream(world, r, paper_path, after=0.0)
+            runs.append(every)
+        finally:
+            r.close()
+    a, b = runs
+    assert len(a) == len(b) > 1000
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.q, y.q)
+        np.testing.assert_array_equal(x.gamma, y.gamma)
+        np.testing.assert_array_equal(x.zmp, y.zmp)
 
 
 def test_standing_still_the_soles_measure_the_plans_zmp(world, paper_path):

@@ -6,6 +6,7 @@ falls short and the bridge faults, the robot upright on the edges; a heavier bar
 faults too, and nobody tips; without the edges the same stream tips the robot over.
 """
 
+import re
 import time
 
 import numpy as np
@@ -21,7 +22,6 @@ def _run(tmp_path, scene, *bridge_args, env=None, timeout=30.0):
     from the approval on, the plan and the stack's end state."""
     stack = Stack(tmp_path, bridge_args=["--backend", "mujoco", "--lockstep", *bridge_args], bridge_env=env)
     try:
-        time.sleep(0.5)  # the engine settles its contacts in real time while the bridge holds
         plan = stack.goal(1, list(scene.path_xy()[-1]))
         assert plan.feasible, plan.reason
         reply = stack.approve(plan.plan_id)
@@ -135,3 +135,29 @@ def test_without_the_edges_the_bridge_faults_and_holds_and_the_robot_stays_up(tm
         assert stack.state.tilt < np.radians(1.0) and stack.state.mode == "FAULT"
     finally:
         stack.close()
+
+
+def test_in_lock_step_the_bridge_faults_at_the_same_command_in_every_run(tmp_path, scene):
+    """Lock-step (Backend.lockstep): the bridge checks the measured ZMP after each command, not only when its
+    loop runs, so the command the fault comes at is the stream's, the same in two runs: the phase, the
+    accepted commands and the measured ZMP in the fault's words. At the loop's 100 Hz alone these moved by
+    up to 5 commands between runs (issue 20's lean benchmark: its fault phases moved by up to 0.02 a run)."""
+    ends = []
+    for run in range(2):
+        home = tmp_path / f"run{run}"
+        home.mkdir()
+        stack = Stack(home, bridge_args=["--backend", "mujoco", "--lockstep", "--no-supports"])
+        try:
+            assert stack.state.mode != "FAULT", stack.state.fault  # the settled start is inside r_s
+            plan = stack.goal(1, list(scene.path_xy()[-1]))
+            assert stack.approve(plan.plan_id).accepted
+            end = stack.wait_mode("FAULT", timeout=30)
+            assert "measured ZMP" in end.fault and end.rides == 0, (end.fault, end.rides)
+            ends.append((end.phase, end.accepted, end.fault))
+        finally:
+            stack.close()
+    print(ends)
+    assert ends[0][0] > 0 and ends[0] == ends[1]
+    # and at the first command past r_s: here the ZMP moves ~0.1 mm a command (0.1502-0.1504 m at the loop's rate)
+    measured = float(re.search(r"measured ZMP ([0-9.]+) m", ends[0][2]).group(1))
+    assert scene.safe_radius <= measured < scene.safe_radius + 1e-4, measured
