@@ -34,8 +34,12 @@ from planner.planning import cascade
 from planner.planning.problems import Problems
 from planner.planning.results import Phase, Waypoint
 
-#: w_o and w_m of a settle step: the bar's distance dominates, the motion only regularises
-#: (together with w_f they bias the end point by under 0.7 mm)
+#: w_o and w_m of a settle step: the bar's distance dominates, the motion only regularises.
+#: With w_f they bias the end point by under 0.7 mm on the paper scene; on Valkyrie the bar's
+#: level (the scene's w_a) trades against it too: at the goals (±0.05, 0.45) the settle stops
+#: 7.75 mm short, its ends 41 mm off level, where 0.86 mm needs them 53 mm off (w_a's cost
+#: +1.10 against w_o's −0.59). Measured with w_o at 1e5 and 1e6 (SQP), other goals got
+#: worse (11.9 mm at -0.05 where +0.05 got 0.92; 68 mm at (0, 0.538), from 0.5), so it stays
 SETTLE_W_OBJECT = 1e4
 SETTLE_W_MOTION = 1.0
 #: the settle goes on below the goal tolerance while a step still gains MIN_STEP_GAIN, down to
