@@ -102,6 +102,7 @@ MASK_FORCE = 1e-2
 MAX_ITER = {True: 30, False: 15}
 SOLVERS = ("sqp", "ipopt")
 BALANCES = ("none", "uniform")
+SETTLES = ("staged", "single")
 #: the QP solvers of casadi 3.8's wheels that SQP may take, with the options each runs with here.
 #: qpOASES is the product's (BENCHMARKS.md, QP solvers: the others are slower or reach less on
 #: this NLP, whose Hessian is not convexified); osqp and hpipm refuse its structure.
@@ -146,6 +147,9 @@ class Options:
     max_iter: int | None = None
     #: the QP solver SQP takes (QP_SOLVERS)
     qp: str = "qpoases"
+    #: the settle phase's stages (planner.planning.settle): "staged", the goal's weight raised once the first
+    #: stage stops gaining; "single", the first stage alone (the settle before, for benchmarks.settle)
+    settle: str = "staged"
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -156,6 +160,8 @@ class Options:
             raise PlanningError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.qp not in QP_SOLVERS:
             raise PlanningError(f"qp must be one of {tuple(QP_SOLVERS)}, got {self.qp!r}")
+        if self.settle not in SETTLES:
+            raise PlanningError(f"settle must be one of {SETTLES}, got {self.settle!r}")
 
 
 @cache

@@ -39,8 +39,16 @@ MODEL_ROWS = ("complementarity", "nearest rim point")
 MESH_AT_WALL = "the forearm's mesh at the wall "
 
 
-def what_binds(problems: Problems, goal: np.ndarray, res: Solution, nlp: ContactNLP, theta: np.ndarray) -> list[Binding]:
-    """The constraints holding the bar back at the settle's last solve (res, from θ_k = theta), by gain."""
+def what_binds(
+    problems: Problems,
+    goal: np.ndarray,
+    res: Solution,
+    nlp: ContactNLP,
+    theta: np.ndarray,
+    w_object: float = SETTLE_W_OBJECT,
+) -> list[Binding]:
+    """The constraints holding the bar back at the settle's last solve (res, from θ_k = theta, at the goal's
+    weight w_object when it is a settle step), by gain."""
     robot, scene = problems.robot, problems.scene
     ev = problems.checker.evaluate(res.q, res.gamma, goal)
     e = max(ev.object_error, 1e-6)
@@ -48,7 +56,7 @@ def what_binds(problems: Problems, goal: np.ndarray, res: Solution, nlp: Contact
     if e - reach < REACH_GAP:
         return [Binding("reach", _reach_words(problems, q_arms, reach), 0.0, "")]
     # the cost ≈ w e²: the terminal NLP's w_o, or the waypoint NLP's w1 (a path's last solve)
-    scale = 1.0 / (2.0 * e * (SETTLE_W_OBJECT if nlp.terminal else scene.weights.object))
+    scale = 1.0 / (2.0 * e * (w_object if nlp.terminal else scene.weights.object))
     out = {}
     for i, row in enumerate(nlp.row_names):
         lam = float(res.lam_g[i])

@@ -35,7 +35,7 @@ from planner.planning.problems import Problems
 from planner.planning.question import Question
 from planner.planning.reach import ReachMap, ReachMapBuilder
 from planner.planning.results import Binding, Plan, Waypoint, WaypointStatus
-from planner.planning.settle import settle_phase
+from planner.planning.settle import SETTLE_W_OBJECT, settle_phase
 from planner.planning.stream import Gap, between, interpolate
 from planner.world import World
 
@@ -283,7 +283,7 @@ class Planner:
             # no settle step verified (at the edge of reach the terminal NLP can be degenerate):
             # what binds is read at the path's last solve instead
             nlp = self.nlp if len(warm.lam_g) == len(self.nlp.lbg) else self.problems.terminal(self.options.solver)
-            last = (warm, nlp, out[-2].q if len(out) > 1 else begin)
+            last = (warm, nlp, out[-2].q if len(out) > 1 else begin, SETTLE_W_OBJECT)
         if plan.feasible and not plan.reached and last is not None:
             plan = dataclasses.replace(plan, binding=tuple(what_binds(self.problems, goal, *last)))
         return plan

@@ -74,3 +74,28 @@ def test_a_non_finite_goal_is_refused(planner):
 
     with pytest.raises(PlanningError, match="two finite numbers"):
         planner.plan_goal(np.array([0.0, np.nan]))
+
+
+@pytest.mark.slow  # ~2 s: Valkyrie's plan and the closest point from two starts
+def test_valkyries_settle_takes_the_goal_over_the_bars_level(valkyrie):
+    """At (−0.05, 0.45) the first stage stops 7.75 mm short on the bar's level (the scene's w_a, against
+    SETTLE_W_OBJECT), inside the goal tolerance but 6.9 mm farther than the closest point (0.86 mm); the last
+    stage, at SETTLE_W_FINAL, ends within 0.1 mm of it, every waypoint checked and the errors still falling."""
+    goal = np.array([-0.05, 0.45])
+    plan = valkyrie.plan_goal(goal)
+    best = closest_point(valkyrie.problems, goal, [valkyrie.q_start, plan.waypoints[-1].q])
+    assert plan.feasible and best.verified > 0
+    assert plan.final_error - best.error <= 1e-4, (plan.final_error, best.error)
+    _checked(valkyrie, plan)
+
+
+def test_the_settle_variant_is_named_and_is_part_of_the_question(world, planner):
+    from planner.errors import PlanningError
+    from planner.nlp import Options
+    from planner.planning import Planner
+
+    with pytest.raises(PlanningError, match=r"settle must be one of \('staged', 'single'\), got 'twice'"):
+        Options(settle="twice")
+    goal = planner.scene.object_start + [0.0, 0.40]
+    single = Planner(world, Options(settle="single")).plan_goal(goal)
+    assert single.question != planner.plan_goal(goal).question  # another answer may come: another question
