@@ -144,9 +144,11 @@ def wide_goals(solvers: dict, n: int, reach, wide) -> tuple[np.ndarray, dict, np
 
     The planner plans as the GUI does, with the reach map of the start (its routes
     where the straight path ends short); it is also run without it, as are the others
-    (a reach map by IPOPT would take ~30 s).
+    (a reach map by IPOPT would take ~30 s). The closest points are solved on a planner of their own:
+    on the timed planner's solvers they slowed its next plan ~2x (benchmarks.settle, BENCHMARKS.md).
     """
     sqp = next(iter(solvers.values()))
+    reference = Planner(sqp.world, sqp.options)
     start = sqp.scene.object_start
     (x0, x1), (y0, y1) = wide
     goals = np.array([start + [dx, dy] for dy in np.linspace(y0, y1, n) for dx in np.linspace(x0, x1, n)])
@@ -168,7 +170,7 @@ def wide_goals(solvers: dict, n: int, reach, wide) -> tuple[np.ndarray, dict, np
                 ends.append(solved[-1].q)
         q0, lo, hi = sqp.q_start, sqp.robot.q_min, sqp.robot.q_max
         starts = [q0, *ends, *(np.clip(q0 + rng.normal(0.0, 0.25, q0.shape), lo, hi) for _ in range(2))]
-        best = closest_point(sqp.problems, goal, starts)
+        best = closest_point(reference.problems, goal, starts)
         ours = min(r["error"] for rs in results.values() for r in rs[-1:])  # no plan may beat the reference
         closest.append(min(best.error, ours) if np.isfinite(best.error) else ours)
     return goals, results, np.array(closest)

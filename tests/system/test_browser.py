@@ -322,9 +322,13 @@ def test_valkyrie_in_chromium_meshes_drag_preview_approve_execute(tmp_path, valk
                 approve = page.get_by_role("button", name="Approve")
                 wait_for(lambda: approve.is_enabled(), 10, "Approve to be enabled")
                 approve.click()
-                page.get_by_text("EXECUTING", exact=True).wait_for(timeout=10_000)
+                # a page drawing a frame a second in software WebGL may draw only the end of a 4 s motion (CI: the
+                # app's EXECUTING reached the page's websocket for 4 s and was never drawn): the page is asked for
+                # the motion or its end, and the app for the EXECUTING it sent
+                page.get_by_text(re.compile(r"^EXECUTING$|executed: the bar ended at")).first.wait_for(timeout=20_000)
                 page.screenshot(path=ARTIFACTS / "valkyrie-3-executing.png")
                 page.get_by_text(re.compile(r"executed: the bar ended at")).first.wait_for(timeout=30_000)
+                assert any(b"## EXECUTING" in viser_metadata(f) for _, f in frames), "the app sent the page no EXECUTING"
                 assert stack.states[-1].mode == "IDLE", (stack.states[-1].mode, stack.states[-1].fault)
                 moving = [st.stamp_ns / 1e9 for st in stack.states if st.mode == "EXECUTING"]
                 _top_view_in_motion(frames, world, moving[0], moving[-1])
