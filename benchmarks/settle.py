@@ -27,21 +27,21 @@ from planner.world import load_world
 VARIANTS = {"two stages (shipped)": "staged", "first stage alone (before)": "single"}
 
 
-def run(scene_name: str, n: int) -> tuple[str, dict]:
+def run(scene_name: str, n: int) -> str:
     world = load_world(scene_name)
     planners = {name: Planner(world, Options(settle=settle)) for name, settle in VARIANTS.items()}
     # each variant's own map, as the planner service builds it (the same cells: a map has no settle in it), and
     # the closest points on a planner of their own: the closest point's IPOPT solves on a variant's solvers
     # slowed that variant's next plan 2x (paper, a first run)
     maps = {name: ReachMapBuilder(p.problems, p.q_start, np.zeros(len(p.candidates))).build() for name, p in planners.items()}
-    planner = Planner(world, Options())
+    reference = Planner(world, Options())
     (x0, x1), (y0, y1) = WIDE[scene_name]
-    start = planner.scene.object_start
+    start = reference.scene.object_start
     goals = [start + [dx, dy] for dy in np.linspace(y0, y1, n) for dx in np.linspace(x0, x1, n)]
     rows = {name: [] for name in VARIANTS}
     closest = []
     for i, goal in enumerate(goals):
-        ends = [planner.q_start]
+        ends = [reference.q_start]
         order = list(planners.items())
         for name, variant in order if i % 2 == 0 else order[::-1]:  # neither variant always first after a goal
             between_goals(variant)
@@ -50,7 +50,7 @@ def run(scene_name: str, n: int) -> tuple[str, dict]:
             ms = (time.perf_counter() - t0) * 1e3
             rows[name].append((plan.feasible, plan.reached, plan.final_error, ms))
             ends += [w.q for w in plan.waypoints if w.solved][-1:]
-        best = closest_point(planner.problems, goal, ends).error
+        best = closest_point(reference.problems, goal, ends).error
         closest.append(min([best] + [r[-1][2] for r in rows.values()]))  # no plan may beat the reference
     closest = np.array(closest)
     lines = [
@@ -82,7 +82,7 @@ def run(scene_name: str, n: int) -> tuple[str, dict]:
     for i, goal in enumerate(goals):
         cells = " | ".join(f"{1e3 * rs[i][2]:.2f}, {rs[i][3]:.0f}" for rs in rows.values())
         lines.append(f"| ({goal[0]:+.3f}, {goal[1]:.3f}) | {1e3 * closest[i]:.2f} | {cells} |")
-    return "\n".join(lines), stats
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -96,7 +96,7 @@ def main() -> None:
         "start and both ends, and of the plans). Target (issue 23): a gap of at most 5 mm on every goal."
     ]
     for scene_name in ("paper", "valkyrie"):
-        text, _ = run(scene_name, args.grid)
+        text = run(scene_name, args.grid)
         print(text, flush=True)
         parts.append(text)
     write_section("Settle stages (`python -m benchmarks.settle`)", "\n\n".join(parts))

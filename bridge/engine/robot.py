@@ -65,7 +65,7 @@ class EngineRobot:
         fail_after: int | None = None,
     ):
         mass = scene.object_mass if bar_mass is None else float(bar_mass)
-        self.cfg, self.joint_names, self.lockstep = cfg, robot.joint_names, cfg.lockstep
+        self.cfg, self.joint_names = cfg, robot.joint_names
         self.world: EngineModel = build(
             robot, scene, q0, candidates, mass, supports=cfg.supports, port_friction=cfg.port_friction
         )
@@ -108,6 +108,11 @@ class EngineRobot:
         self.latest: Measurement = self._snapshot()  # the engine's state, without sensor noise
         self.thread = threading.Thread(target=self._run, name="mujoco", daemon=True)
         self.thread.start()
+
+    @property
+    def lockstep(self) -> bool:
+        """Backend.lockstep: the engine advances only with the stream (EngineConfig.lockstep)."""
+        return self.cfg.lockstep
 
     # -- stepping -------------------------------------------------------------
     def _step(self) -> None:
@@ -154,7 +159,7 @@ class EngineRobot:
                 time.sleep(next_t - now)
                 continue
             with self.lock:
-                free = self.running and not self.streaming and (self.streamed or not self.cfg.lockstep)
+                free = self.running and not self.streaming and (self.streamed or not self.lockstep)
                 if free:
                     self._step()
             if not free:
@@ -178,7 +183,7 @@ class EngineRobot:
         """Track q_des with feed-forward tau; in lock-step, advance the engine to the command's stream time t (s)."""
         self.interface.command()
         self.target = (np.array(q_des, float), np.array(tau, float))
-        if not self.cfg.lockstep:
+        if not self.lockstep:
             if self.stream_t is None:  # a stream's first command: its clock for the push
                 self.stream_t0, self.stream_t = self.d.time, 0.0
             self.running = True
@@ -203,7 +208,7 @@ class EngineRobot:
         with self.lock:
             self.target = (self.d.qpos[self.world.qpos].copy(), np.array(tau, float))
             self.running, self.streaming, self.stream_t = True, False, None
-            if self.cfg.lockstep and not self.settled:
+            if self.lockstep and not self.settled:
                 self.settled = True
                 for _ in range(int(round(self.cfg.settle_s / self.m.opt.timestep))):
                     self._step()
